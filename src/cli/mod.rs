@@ -1,0 +1,74 @@
+//! The `bomp` command line: one file per subcommand; enums are matched here, once.
+
+mod fk;
+mod ik;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::BompError;
+
+/// bomp: time-optimal, jerk-limited, collision-free motion planning for bin picking.
+#[derive(Debug, Parser)]
+#[command(name = "bomp", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Forward kinematics: the tip pose for a joint configuration.
+    Fk(fk::FkArgs),
+    /// Inverse kinematics: every joint configuration that reaches a tip pose.
+    Ik(ik::IkArgs),
+}
+
+/// Options every robot-related subcommand takes.
+#[derive(Debug, clap::Args)]
+pub struct WorkcellArg {
+    /// Workcell TOML file (default: the built-in UR5 cell).
+    #[arg(long, value_name = "FILE")]
+    pub workcell: Option<PathBuf>,
+}
+
+/// Runs a parsed command line, writing results to `out`.
+pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
+    match cli.command {
+        Command::Fk(args) => fk::run(args, out),
+        Command::Ik(args) => ik::run(args, out),
+    }
+}
+
+/// Parses a comma-separated list of finite numbers given to `flag`.
+pub(crate) fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>, BompError> {
+    text.split(',')
+        .map(|s| s.trim())
+        .enumerate()
+        .map(|(i, s)| {
+            let x: f64 = s.parse().map_err(|_| {
+                BompError::invalid(flag, format!("entry {i} ('{s}') is not a number; give comma-separated numbers like 0,-1.57,1.2"))
+            })?;
+            if !x.is_finite() {
+                return Err(BompError::invalid(flag, format!("entry {i} is {x}; give finite numbers")));
+            }
+            Ok(x)
+        })
+        .collect()
+}
+
+/// Writes a JSON value and a newline.
+pub(crate) fn write_json(out: &mut dyn std::io::Write, value: &serde_json::Value) -> Result<(), BompError> {
+    let text = serde_json::to_string(value).map_err(|e| BompError::invalid("output", e.to_string()))?;
+    writeln!(out, "{text}").map_err(|source| BompError::Io { action: "write", path: "<stdout>".into(), source })
+}
+
+/// A pose as `[x, y, z, qx, qy, qz, qw]`.
+pub(crate) fn pose_to_array(pose: &nalgebra::Isometry3<f64>) -> [f64; 7] {
+    let t = pose.translation.vector;
+    let q = pose.rotation.coords;
+    [t.x, t.y, t.z, q.x, q.y, q.z, q.w]
+}

@@ -1,0 +1,59 @@
+//! Errors of the `bomp` crate: bad input and broken setups (outcomes are statuses, not errors).
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+/// An error a person can act on: what is wrong, where, and what to do.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum BompError {
+    /// A file could not be read or written.
+    #[error("cannot {action} '{path}': {source}")]
+    Io {
+        /// `"read"` or `"write"`.
+        action: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The operating system's reason.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A TOML or JSON file is malformed or has an unknown or missing field.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file (or `<input>`).
+        path: PathBuf,
+        /// The parser's message, with line and column where it gives them.
+        message: String,
+    },
+    /// A value on the command line or in a file is invalid.
+    #[error("invalid {what}: {message}")]
+    Invalid {
+        /// What was invalid (`"--q"`, `"workcell.tool"`, …).
+        what: String,
+        /// Why, and what is expected.
+        message: String,
+    },
+    /// The robot layer rejected the input.
+    #[error(transparent)]
+    Robot(#[from] bomp_robots::RobotError),
+}
+
+impl BompError {
+    /// The process exit code for this error (see the README's CLI reference).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            BompError::Io { .. } => 3,
+            BompError::Parse { .. } => 4,
+            BompError::Invalid { .. } => 5,
+            BompError::Robot(bomp_robots::RobotError::Unreachable { .. }) => 6,
+            BompError::Robot(_) => 5,
+        }
+    }
+
+    /// An [`BompError::Invalid`] from anything printable.
+    pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
+        BompError::Invalid { what: what.into(), message: message.into() }
+    }
+}

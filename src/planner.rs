@@ -1,0 +1,275 @@
+//! `Planner<R, E, Q>`: warm start, SQP and time search composed into one call.
+
+use std::time::{Duration, Instant};
+
+use bomp_environments::CollisionEnv;
+use bomp_robots::Robot;
+use bomp_solvers::QpBackend;
+use serde::Serialize;
+
+use crate::sqp::{PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
+use crate::timeopt::t_step_lower_bound;
+use crate::warmstart::{LinearWarmStart, WarmStartRequest, WarmStarter};
+use crate::{PlanError, PlanningProblem, Trajectory};
+
+/// How a plan ended. Only `Solved` carries a trajectory that passed every check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum PlanStatus {
+    /// A collision-free, limit-respecting trajectory was found.
+    Solved,
+    /// No collision-free trajectory was found at any duration tried.
+    Infeasible,
+    /// The start configuration is in collision (after carving).
+    StartInCollision,
+    /// The goal configuration is in collision.
+    GoalInCollision,
+    /// The limits admit no trajectory within [`PlannerSettings::max_t_step`].
+    LimitsInfeasible,
+    /// The wall-clock budget ran out before a trajectory was found.
+    TimeLimit,
+}
+
+impl PlanStatus {
+    /// A stable lowercase name (as in the trajectory file and reports).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PlanStatus::Solved => "solved",
+            PlanStatus::Infeasible => "infeasible",
+            PlanStatus::StartInCollision => "start_in_collision",
+            PlanStatus::GoalInCollision => "goal_in_collision",
+            PlanStatus::LimitsInfeasible => "limits_infeasible",
+            PlanStatus::TimeLimit => "time_limit",
+        }
+    }
+}
+
+/// One duration tried by the time search.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Trial {
+    /// Segment duration tried, s.
+    pub t_step: f64,
+    /// Whether a collision-free trajectory was found at it.
+    pub feasible: bool,
+}
+
+/// What happened during a plan.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PlanMetrics {
+    /// Wall-clock time of the whole plan, s.
+    pub compute_s: f64,
+    /// SQP steps (accepted and rejected).
+    pub sqp_iterations: usize,
+    /// QP solves.
+    pub qp_solves: usize,
+    /// QP setups.
+    pub qp_setups: usize,
+    /// Time inside the QP backend, s.
+    pub qp_s: f64,
+    /// Time linearizing collisions, s.
+    pub collision_s: f64,
+    /// Durations tried, in order.
+    pub trials: Vec<Trial>,
+    /// Smallest distance between the (uninflated) robot capsules and the environment over the
+    /// densely sampled result, m (`None` without a result).
+    pub min_clearance: Option<f64>,
+    /// The warm starter's name.
+    pub warm_start: String,
+}
+
+/// The result of [`Planner::plan`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanReport {
+    /// How it ended.
+    pub status: PlanStatus,
+    /// The trajectory when `status == Solved`.
+    pub trajectory: Option<Trajectory>,
+    /// Counters and timings.
+    pub metrics: PlanMetrics,
+}
+
+/// Progress of a plan, given to the observer after every duration tried.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// The duration just tried, s.
+    pub t_step: f64,
+    /// Whether it was feasible.
+    pub feasible: bool,
+    /// Time since the plan started.
+    pub elapsed: Duration,
+}
+
+/// The BOMP planner, generic over robot, environment and QP backend (the hot path), with the
+/// warm starter and the progress observer boxed (called once per plan or per duration).
+pub struct Planner<R, E, Q> {
+    robot: R,
+    env: E,
+    backend: Q,
+    settings: PlannerSettings,
+    warm_starter: Box<dyn WarmStarter>,
+    observer: Option<Box<dyn FnMut(&Progress) + Send>>,
+}
+
+impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
+    /// A planner with the default settings and the linear 160 ms warm start.
+    pub fn new(robot: R, env: E, backend: Q) -> Self {
+        Self { robot, env, backend, settings: PlannerSettings::default(), warm_starter: Box::new(LinearWarmStart::default()), observer: None }
+    }
+
+    /// Replaces the settings (validated when planning).
+    pub fn with_settings(mut self, settings: PlannerSettings) -> Self {
+        self.settings = settings;
+        self
+    }
+
+    /// Replaces the warm starter.
+    pub fn with_warm_starter(mut self, w: Box<dyn WarmStarter>) -> Self {
+        self.warm_starter = w;
+        self
+    }
+
+    /// Calls `f` after every duration the time search tries.
+    pub fn with_observer(mut self, f: Box<dyn FnMut(&Progress) + Send>) -> Self {
+        self.observer = Some(f);
+        self
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &PlannerSettings {
+        &self.settings
+    }
+    /// The robot.
+    pub fn robot(&self) -> &R {
+        &self.robot
+    }
+    /// The environment.
+    pub fn env(&self) -> &E {
+        &self.env
+    }
+    /// Replaces the environment (e.g. the next pick's height map), keeping the backend.
+    pub fn set_env(&mut self, env: E) {
+        self.env = env;
+    }
+
+    /// Plans `problem`. Bad input is an `Err`; every outcome, failures included, is a report.
+    pub fn plan(&mut self, problem: &PlanningProblem) -> Result<PlanReport, PlanError> {
+        let started = Instant::now();
+        self.settings.validate()?;
+        if problem.start().len() != self.robot.dof() {
+            return Err(PlanError::Invalid { what: "problem".into(), message: "built for a robot with another number of joints".into() });
+        }
+        let settings = self.settings.clone();
+        let deadline = started + Duration::from_secs_f64(settings.time_limit);
+        let mut metrics = PlanMetrics { warm_start: self.warm_starter.name().to_string(), ..PlanMetrics::default() };
+        let req = WarmStartRequest { start: problem.start(), goal: problem.goal(), horizon: settings.horizon, limits: self.robot.limits() };
+        let warm = self.warm_starter.warm_start(&req)?;
+        let init = warm.trajectory;
+        let h = settings.horizon;
+        let n = self.robot.dof();
+        if init.dof != n || init.horizon() != h || init.q.len() != (h + 1) * n || init.v.len() != (h + 1) * n || init.a.len() != (h + 1) * n {
+            return Err(PlanError::Invalid { what: "warm start".into(), message: format!("expected {h} segments of {n} joints") });
+        }
+        if !(init.t_step.is_finite() && init.t_step > 0.0) || init.q.iter().chain(&init.v).chain(&init.a).chain(&init.j).any(|x| !x.is_finite()) {
+            return Err(PlanError::Invalid { what: "warm start".into(), message: "contains a non-finite value".into() });
+        }
+        let observer = &mut self.observer;
+        let mut sqp = Sqp::new(&self.robot, &self.env, &mut self.backend, &settings, problem);
+        let finish = |status: PlanStatus, traj: Option<Trajectory>, stats: SqpStats, mut metrics: PlanMetrics, min_clearance: Option<f64>| {
+            metrics.compute_s = started.elapsed().as_secs_f64();
+            metrics.sqp_iterations = stats.iterations;
+            metrics.qp_solves = stats.qp_solves;
+            metrics.qp_setups = stats.qp_setups;
+            metrics.qp_s = stats.qp_time;
+            metrics.collision_s = stats.collision_time;
+            metrics.min_clearance = min_clearance;
+            PlanReport { status, trajectory: traj, metrics }
+        };
+        let tol = settings.acceptance_tolerance;
+        if sqp.model().config_distance(problem.start(), 1.0)? < -tol {
+            return Ok(finish(PlanStatus::StartInCollision, None, sqp.stats, metrics, None));
+        }
+        if sqp.model().config_distance(problem.goal(), 1.0)? < -tol {
+            return Ok(finish(PlanStatus::GoalInCollision, None, sqp.stats, metrics, None));
+        }
+
+        let lower = t_step_lower_bound(problem.start(), problem.goal(), self.robot.limits(), h);
+        let mut t = init.t_step.max(lower).min(settings.max_t_step);
+        let mut seed = init.clone();
+        let mut infeasible_below = lower;
+        let mut any_dynamic = false;
+        let mut notify = |t_step: f64, feasible: bool, metrics: &mut PlanMetrics| {
+            metrics.trials.push(Trial { t_step, feasible });
+            if let Some(f) = observer.as_mut() {
+                f(&Progress { t_step, feasible, elapsed: started.elapsed() });
+            }
+        };
+        // 1. The first feasible duration, growing from the warm start's.
+        let first = loop {
+            let outcome = sqp.solve(t, &seed.retimed(t / seed.t_step), deadline, true)?;
+            match outcome {
+                SqpOutcome::Feasible(traj) => {
+                    notify(t, true, &mut metrics);
+                    break traj;
+                }
+                SqpOutcome::TimeLimit => {
+                    return Ok(finish(PlanStatus::TimeLimit, None, sqp.stats, metrics, None));
+                }
+                SqpOutcome::LimitsInfeasible => notify(t, false, &mut metrics),
+                SqpOutcome::InCollision { last, .. } => {
+                    notify(t, false, &mut metrics);
+                    any_dynamic = true;
+                    if let Some(l) = last {
+                        seed = l;
+                    }
+                }
+            }
+            infeasible_below = infeasible_below.max(t);
+            if t >= settings.max_t_step {
+                let status = if any_dynamic { PlanStatus::Infeasible } else { PlanStatus::LimitsInfeasible };
+                return Ok(finish(status, None, sqp.stats, metrics, None));
+            }
+            t = (t * 1.5).min(settings.max_t_step);
+        };
+        let retime = |traj: Trajectory| -> Trajectory {
+            if !settings.retime {
+                return traj;
+            }
+            let alpha = traj.limit_usage(sqp_limits(&self.robot)).saturating_scale() * (1.0 + 1e-9);
+            if alpha < 1.0 && alpha > 0.0 {
+                traj.retimed(alpha)
+            } else {
+                traj
+            }
+        };
+        let mut best = retime(first);
+        // 2. Optimal mode: bisect between the infeasible bound and the best feasible duration.
+        if settings.mode == SearchMode::Optimal {
+            let mut lo = infeasible_below.min(best.t_step);
+            while best.t_step - lo > settings.time_tolerance && Instant::now() < deadline {
+                let mid = 0.5 * (lo + best.t_step);
+                let init = best.retimed(mid / best.t_step);
+                match sqp.solve(mid, &init, deadline, true)? {
+                    SqpOutcome::Feasible(traj) => {
+                        notify(mid, true, &mut metrics);
+                        let cand = retime(traj);
+                        if cand.t_step < best.t_step {
+                            best = cand;
+                        }
+                    }
+                    SqpOutcome::TimeLimit => break,
+                    _ => {
+                        notify(mid, false, &mut metrics);
+                        lo = mid;
+                    }
+                }
+            }
+        }
+        let clearance = sqp.model().min_distance_dense(&best, settings.verify_samples_per_segment, 1.0)? + settings.inflation;
+        Ok(finish(PlanStatus::Solved, Some(best), sqp.stats, metrics, Some(clearance)))
+    }
+}
+
+fn sqp_limits<R: Robot>(r: &R) -> &bomp_robots::JointLimits {
+    r.limits()
+}

@@ -1,0 +1,163 @@
+//! Planner settings: every paper parameter is a field with its unit and default.
+
+use serde::{Deserialize, Serialize};
+
+use crate::PlanError;
+
+/// How the collision-term Jacobians are computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JacobianMode {
+    /// Chain rule through the clearance direction and the robot's point Jacobian (default).
+    #[default]
+    Analytic,
+    /// Central finite differences of the segment cost (the paper's method), parallel over
+    /// segments with rayon.
+    FiniteDifference,
+}
+
+/// How far the search for the shortest segment duration goes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SearchMode {
+    /// The paper's BOMP: stop at the first collision-free trajectory (retimed to saturate the
+    /// limits, which keeps the path) (default).
+    #[default]
+    FirstFeasible,
+    /// BOMP-cold: bisect on `t_step` down to [`PlannerSettings::time_tolerance`].
+    Optimal,
+}
+
+/// Settings of the SQP and the time search. Defaults are the paper's values where it gives them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerSettings {
+    /// Number of trajectory segments H (default: 16, the paper's).
+    pub horizon: usize,
+    /// Collision samples per segment (default: 50, the paper's).
+    pub samples_per_segment: usize,
+    /// Radius added to every robot capsule, m (default: 0.01, the paper's 1 cm).
+    pub inflation: f64,
+    /// A sample counts as collision-free when its inflated distance is ≥ −this, m
+    /// (default: 0.01, equal to the inflation, so accepted plans keep the real capsules apart).
+    pub acceptance_tolerance: f64,
+    /// The collision cost of a sample is `w · max(0, activation_distance − d)` with `d` the
+    /// inflated distance, m (default: 0.005).
+    pub activation_distance: f64,
+    /// Speed added to the witness point's speed in the CHOMP weight `w = (|ṗ| + floor) / K`,
+    /// m/s (default: 0.1), so that standing still in collision still costs.
+    pub speed_floor: f64,
+    /// Initial ℓ1 collision penalty weight (default: 10000, the paper's).
+    pub collision_weight: f64,
+    /// Penalty multiplier when a converged SQP is still in collision (default: 10).
+    pub penalty_increase: f64,
+    /// How many times the penalty may grow (default: 5).
+    pub max_penalty_increases: usize,
+    /// Initial trust-region half-width on joint positions, rad (default: 0.1).
+    pub trust_box: f64,
+    /// Trust-region shrink factor on a rejected step (default: 0.1).
+    pub trust_shrink: f64,
+    /// Trust-region expand factor on an accepted step (default: 1.5).
+    pub trust_expand: f64,
+    /// Smallest trust region before the SQP stops, rad (default: 1e-4).
+    pub min_trust_box: f64,
+    /// A step is accepted when true / predicted merit improvement exceeds this (default: 0.25).
+    pub accept_ratio: f64,
+    /// SQP iterations (QP solves) per penalty round (default: 40).
+    pub max_sqp_iterations: usize,
+    /// Converged when the predicted improvement is below this fraction of the merit
+    /// (default: 1e-4).
+    pub min_improve_fraction: f64,
+    /// Collision-term Jacobians (default: analytic).
+    pub jacobians: JacobianMode,
+    /// Finite-difference step, rad or rad/s (default: 1e-6).
+    pub fd_step: f64,
+    /// Time search mode (default: first-feasible).
+    pub mode: SearchMode,
+    /// Retime each collision-free solution to saturate the limits (keeps the path; default: true;
+    /// false gives the paper's fixed-duration BOMP-t160ms ablation).
+    pub retime: bool,
+    /// Largest segment duration the search tries when the warm start's fails, s (default: 0.4).
+    pub max_t_step: f64,
+    /// Bisection stops when the bracket is narrower than this, s (default: 0.001).
+    pub time_tolerance: f64,
+    /// Wall-clock budget for one plan, s (default: 30).
+    pub time_limit: f64,
+    /// Samples per segment of the final dense collision check (default: 200).
+    pub verify_samples_per_segment: usize,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 16,
+            samples_per_segment: 50,
+            inflation: 0.01,
+            acceptance_tolerance: 0.01,
+            activation_distance: 0.005,
+            speed_floor: 0.1,
+            collision_weight: 1e4,
+            penalty_increase: 10.0,
+            max_penalty_increases: 5,
+            trust_box: 0.1,
+            trust_shrink: 0.1,
+            trust_expand: 1.5,
+            min_trust_box: 1e-4,
+            accept_ratio: 0.25,
+            max_sqp_iterations: 40,
+            min_improve_fraction: 1e-4,
+            jacobians: JacobianMode::Analytic,
+            fd_step: 1e-6,
+            mode: SearchMode::FirstFeasible,
+            retime: true,
+            max_t_step: 0.4,
+            time_tolerance: 0.001,
+            time_limit: 30.0,
+            verify_samples_per_segment: 200,
+        }
+    }
+}
+
+impl PlannerSettings {
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let bad = |field: &str, msg: &str| Err(PlanError::Invalid { what: format!("settings.{field}"), message: msg.into() });
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        let nonneg = |x: f64| x.is_finite() && x >= 0.0;
+        if self.horizon < 2 {
+            return bad("horizon", "must be at least 2");
+        }
+        if self.samples_per_segment == 0 || self.verify_samples_per_segment == 0 {
+            return bad("samples_per_segment", "must be at least 1");
+        }
+        for (f, x) in [("inflation", self.inflation), ("acceptance_tolerance", self.acceptance_tolerance), ("activation_distance", self.activation_distance), ("speed_floor", self.speed_floor)] {
+            if !nonneg(x) {
+                return bad(f, "must be finite and >= 0");
+            }
+        }
+        for (f, x) in [("collision_weight", self.collision_weight), ("trust_box", self.trust_box), ("min_trust_box", self.min_trust_box), ("fd_step", self.fd_step), ("max_t_step", self.max_t_step), ("time_tolerance", self.time_tolerance), ("time_limit", self.time_limit)] {
+            if !pos(x) {
+                return bad(f, "must be finite and > 0");
+            }
+        }
+        if !(self.trust_shrink > 0.0 && self.trust_shrink < 1.0) {
+            return bad("trust_shrink", "must be in (0, 1)");
+        }
+        if !(self.trust_expand >= 1.0 && self.trust_expand.is_finite()) {
+            return bad("trust_expand", "must be >= 1");
+        }
+        if !(self.penalty_increase > 1.0 && self.penalty_increase.is_finite()) {
+            return bad("penalty_increase", "must be > 1");
+        }
+        if !(self.accept_ratio > 0.0 && self.accept_ratio < 1.0) {
+            return bad("accept_ratio", "must be in (0, 1)");
+        }
+        if self.max_sqp_iterations == 0 {
+            return bad("max_sqp_iterations", "must be at least 1");
+        }
+        if !(self.min_improve_fraction.is_finite() && self.min_improve_fraction >= 0.0) {
+            return bad("min_improve_fraction", "must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
