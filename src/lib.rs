@@ -34,6 +34,7 @@ mod error;
 mod plan_error;
 mod planner;
 mod problem;
+pub mod scene;
 pub mod sqp;
 pub mod timeopt;
 mod trajectory;
@@ -46,4 +47,4 @@ pub use planner::{PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial}
 pub use problem::{GraspRecord, PlanningProblem};
 pub use sqp::{JacobianMode, PlannerSettings, SearchMode};
 pub use trajectory::{LimitUsage, State, Trajectory};
-pub use workcell::{LoadedWorkcell, Workcell};
+pub use workcell::{Dropoff, LoadedWorkcell, Workcell};

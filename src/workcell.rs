@@ -26,6 +26,26 @@ pub struct Workcell {
     pub robot: RobotSpec,
     /// The suction tool (default: 0.55 m × 0.015 m nozzle).
     pub tool: Tool,
+    /// The bin (default: DESIGN.md §5's, rim at z = −0.29 m).
+    pub bin: bomp_environments::Bin,
+    /// The drop-off (default: tool down, tip at (0.0, 0.55, −0.10) m).
+    pub dropoff: Dropoff,
+}
+
+/// Where the box is released: the suction point with the tool pointing straight down.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Dropoff {
+    /// Suction point, world frame, m (default: [0.0, 0.55, −0.10]).
+    pub point: [f64; 3],
+    /// Rotation of the tool about its axis, rad (default: 0).
+    pub yaw: f64,
+}
+
+impl Default for Dropoff {
+    fn default() -> Self {
+        Self { point: [0.0, 0.55, -0.10], yaw: 0.0 }
+    }
 }
 
 /// A workcell with its robot built.
@@ -54,6 +74,10 @@ impl Workcell {
     /// Validates the description and builds the robot; relative paths resolve against `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<LoadedWorkcell, BompError> {
         self.tool.validate()?;
+        self.bin.validate().map_err(|e| BompError::invalid("workcell.bin", e.to_string()))?;
+        if !self.dropoff.point.iter().chain([&self.dropoff.yaw]).all(|x| x.is_finite()) {
+            return Err(BompError::invalid("workcell.dropoff", "point and yaw must be finite"));
+        }
         let (robot, reference_q) = self.robot.load(base_dir)?;
         Ok(LoadedWorkcell { spec: self.clone(), robot, reference_q })
     }

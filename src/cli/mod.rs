@@ -1,5 +1,6 @@
 //! The `bomp` command line: one file per subcommand; enums are matched here, once.
 
+mod demo;
 mod fk;
 mod ik;
 
@@ -21,6 +22,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Plan one pick on a generated bin and write the scene and trajectory.
+    Demo(demo::DemoArgs),
     /// Forward kinematics: the tip pose for a joint configuration.
     Fk(fk::FkArgs),
     /// Inverse kinematics: every joint configuration that reaches a tip pose.
@@ -38,6 +41,7 @@ pub struct WorkcellArg {
 /// Runs a parsed command line, writing results to `out`.
 pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
     match cli.command {
+        Command::Demo(args) => demo::run(args, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Ik(args) => ik::run(args, out),
     }
@@ -71,4 +75,13 @@ pub(crate) fn pose_to_array(pose: &nalgebra::Isometry3<f64>) -> [f64; 7] {
     let t = pose.translation.vector;
     let q = pose.rotation.coords;
     [t.x, t.y, t.z, q.x, q.y, q.z, q.w]
+}
+
+/// Writes `text` to `path` through a temporary file and a rename, so that no half-written file
+/// is ever left behind.
+pub(crate) fn write_atomic(path: &std::path::Path, text: &str) -> Result<(), BompError> {
+    let tmp = path.with_extension("tmp");
+    let io = |source| BompError::Io { action: "write", path: path.to_path_buf(), source };
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
 }

@@ -140,6 +140,7 @@ impl Layout {
         goal: &[f64],
         x_ref: &[f64],
         trust: f64,
+        dt: f64,
         rhs: &[f64],
         l: &mut [f64],
         u: &mut [f64],
@@ -169,8 +170,19 @@ impl Layout {
                 let end = t == 0 || t == h;
                 let vmax = if end { 0.0 } else { limits.velocity[i] };
                 let amax = if end { 0.0 } else { limits.acceleration[i] };
-                l[rb + self.v(t, i)] = -vmax;
-                u[rb + self.v(t, i)] = vmax;
+                // Velocities shape the path between knots (Hermite terms h·v), so the trust region
+                // bounds h·|v − ṽ| too.
+                let (mut vlo, mut vhi) = (-vmax, vmax);
+                if !end && trust.is_finite() {
+                    let x = x_ref[self.v(t, i)];
+                    let r = trust / dt;
+                    let (a, b) = (vlo.max(x - r), vhi.min(x + r));
+                    if a <= b {
+                        (vlo, vhi) = (a, b);
+                    }
+                }
+                l[rb + self.v(t, i)] = vlo;
+                u[rb + self.v(t, i)] = vhi;
                 l[rb + self.a(t, i)] = -amax;
                 u[rb + self.a(t, i)] = amax;
                 if t < h {

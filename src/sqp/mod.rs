@@ -197,7 +197,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             })
             .collect();
         let (mut lo, mut hi) = (vec![0.0; l.num_rows()], vec![0.0; l.num_rows()]);
-        l.bounds(self.model.robot.limits(), self.problem.start(), self.problem.goal(), x_ref, trust, &rhs, &mut lo, &mut hi);
+        l.bounds(self.model.robot.limits(), self.problem.start(), self.problem.goal(), x_ref, trust, dt, &rhs, &mut lo, &mut hi);
         let mut q = vec![0.0; l.num_vars()];
         for t in 0..l.h {
             q[l.s(t)] = weight;
@@ -275,6 +275,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     let true_merit = jerk_cost(&self.layout, &x_new, dt) + weight * lin_new.total();
                     let approx = merit - model_merit;
                     let exact = merit - true_merit;
+                    tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), status = ?out.status, qp_iters = out.iterations, "sqp step");
                     let first = !have_dynamic_iterate;
                     if first || (approx > 0.0 && exact / approx > s.accept_ratio) {
                         x = x_new;

@@ -1,0 +1,32 @@
+//! Plan one pick from code: a seeded fixture bin, the topmost box, the default UR5 workcell.
+//!
+//! `cargo run --release --example plan_one_pick`
+
+use bomp::scene::{prepare_pick, PickSettings, Scene};
+use bomp::{PlanStatus, Planner, PlanningProblem, Workcell};
+use bomp_solvers::{ClarabelBackend, QpBackend};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    if std::env::var_os("BOMP_DEBUG").is_some() {
+        tracing_subscriber::fmt().with_env_filter("bomp=debug").with_writer(std::io::stderr).init();
+    }
+    let cell = Workcell::default().load(std::path::Path::new("."))?;
+    let scene = Scene::stacked_fixture(cell.spec.bin, 7, 3);
+    let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
+        Ok(p) => p,
+        Err(why) => {
+            println!("no pick: {why}");
+            return Ok(());
+        }
+    };
+    println!("grasp {:?}, carved {} cells", pick.grasp, pick.carved.len());
+    let problem = PlanningProblem::new(&cell.robot, pick.start.clone(), pick.goal.clone(), pick.capsules.clone())?;
+    let mut planner = Planner::new(cell.robot.clone(), pick.env, ClarabelBackend::new(Default::default()));
+    let report = planner.plan(&problem)?;
+    println!("status {:?}, metrics {:?}", report.status, report.metrics);
+    if let Some(t) = &report.trajectory {
+        println!("motion {:.3} s (t_step {:.4} s)", t.duration(), t.t_step);
+    }
+    assert!(matches!(report.status, PlanStatus::Solved | PlanStatus::Infeasible | PlanStatus::StartInCollision));
+    Ok(())
+}

@@ -1,0 +1,60 @@
+//! `bomp demo [--seed N] [--out DIR]`: one pick on a generated bin, from scene to trajectory.
+
+use std::path::PathBuf;
+
+use bomp_solvers::QpBackend;
+
+use super::write_atomic;
+use crate::scene::{prepare_pick, PickSettings, Scene};
+use crate::{BompError, Planner, PlanningProblem, Workcell};
+
+/// Arguments of `bomp demo`.
+#[derive(Debug, clap::Args)]
+pub struct DemoArgs {
+    /// Seed of the generated bin.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Folder for the scene and trajectory files.
+    #[arg(long, default_value = "bomp-demo")]
+    pub out: PathBuf,
+}
+
+pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
+    let w = |out: &mut dyn std::io::Write, s: String| writeln!(out, "{s}").map_err(|source| BompError::Io { action: "write", path: "<stdout>".into(), source });
+    let cell = Workcell::default().load(std::path::Path::new("."))?;
+    let mut scene = Scene::stacked_fixture(cell.spec.bin, args.seed, 3);
+    w(out, format!("scene     seed {} : {} boxes in a {:.3} x {:.3} x {:.3} m bin (stacked fixture)", args.seed, scene.boxes.len(), scene.bin.inner_size[0], scene.bin.inner_size[1], scene.bin.inner_size[2]))?;
+    let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
+        Ok(p) => p,
+        Err(why) => {
+            w(out, format!("grasp     {why}"))?;
+            return Ok(());
+        }
+    };
+    scene.target_box = pick.grasp.box_index;
+    scene.goal_q = Some(pick.goal.clone());
+    let g = &pick.grasp;
+    w(out, format!("grasp     box {} at [{:.3}, {:.3}, {:.3}], normal [{:.2}, {:.2}, {:.2}], {} cells carved", g.box_index.unwrap_or(0), g.suction_point[0], g.suction_point[1], g.suction_point[2], g.normal[0], g.normal[1], g.normal[2], pick.carved.len()))?;
+    let problem = PlanningProblem::new(&cell.robot, pick.start.clone(), pick.goal.clone(), pick.capsules.clone()).map_err(|e| BompError::invalid("problem", e.to_string()))?.with_grasp(pick.grasp.clone());
+    let mut planner = Planner::new(cell.robot.clone(), pick.env, bomp_solvers::ClarabelBackend::new(Default::default()));
+    let report = planner.plan(&problem).map_err(|e| BompError::invalid("plan", e.to_string()))?;
+    let m = &report.metrics;
+    w(out, format!("status    {}", report.status.as_str()))?;
+    if let Some(t) = &report.trajectory {
+        w(out, format!("motion    {:.3} s ({} segments of {:.1} ms)", t.duration(), t.horizon(), t.t_step * 1e3))?;
+    }
+    if let Some(c) = m.min_clearance {
+        w(out, format!("clearance {:.4} m", c))?;
+    }
+    w(out, format!("compute   {:.3} s, {} QP solves, {} SQP steps, durations tried: {}", m.compute_s, m.qp_solves, m.sqp_iterations, m.trials.iter().map(|t| format!("{:.0} ms {}", t.t_step * 1e3, if t.feasible { "ok" } else { "x" })).collect::<Vec<_>>().join(", ")))?;
+    std::fs::create_dir_all(&args.out).map_err(|source| BompError::Io { action: "write", path: args.out.clone(), source })?;
+    let scene_path = args.out.join("scene.json");
+    write_atomic(&scene_path, &serde_json::to_string_pretty(&scene).map_err(|e| BompError::invalid("scene", e.to_string()))?)?;
+    w(out, format!("wrote     {}", scene_path.display()))?;
+    if let Some(t) = &report.trajectory {
+        let path = args.out.join("trajectory.json");
+        write_atomic(&path, &serde_json::to_string_pretty(t).map_err(|e| BompError::invalid("trajectory", e.to_string()))?)?;
+        w(out, format!("wrote     {}", path.display()))?;
+    }
+    Ok(())
+}
