@@ -8,7 +8,10 @@ use bomp_solvers::{ClarabelBackend, QpBackend};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("BOMP_DEBUG").is_some() {
-        tracing_subscriber::fmt().with_env_filter("bomp=debug").with_writer(std::io::stderr).init();
+        tracing_subscriber::fmt()
+            .with_env_filter("bomp=debug")
+            .with_writer(std::io::stderr)
+            .init();
     }
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let scene = Scene::stacked_fixture(cell.spec.bin, 7, 3);
@@ -20,13 +23,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     println!("grasp {:?}, carved {} cells", pick.grasp, pick.carved.len());
-    let problem = PlanningProblem::new(&cell.robot, pick.start.clone(), pick.goal.clone(), pick.capsules.clone())?;
-    let mut planner = Planner::new(cell.robot.clone(), pick.env, ClarabelBackend::new(Default::default()));
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )?;
+    let mut planner = Planner::new(
+        cell.robot.clone(),
+        pick.env,
+        ClarabelBackend::new(Default::default()),
+    );
     let report = planner.plan(&problem)?;
     println!("status {:?}, metrics {:?}", report.status, report.metrics);
     if let Some(t) = &report.trajectory {
         println!("motion {:.3} s (t_step {:.4} s)", t.duration(), t.t_step);
     }
-    assert!(matches!(report.status, PlanStatus::Solved | PlanStatus::Infeasible | PlanStatus::StartInCollision));
+    assert!(matches!(
+        report.status,
+        PlanStatus::Solved | PlanStatus::Infeasible | PlanStatus::StartInCollision
+    ));
     Ok(())
 }

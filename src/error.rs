@@ -35,6 +35,18 @@ pub enum BompError {
         /// Why, and what is expected.
         message: String,
     },
+    /// No pick could be set up (no boxes, no feasible grasp, unreachable drop-off).
+    #[error("{message}; choose another target box or check the workcell")]
+    NoPick {
+        /// Why.
+        message: String,
+    },
+    /// The planner ran but did not solve the problem.
+    #[error("the planner ended with status '{status}' (no trajectory written)")]
+    NotSolved {
+        /// The status name.
+        status: &'static str,
+    },
     /// The robot layer rejected the input.
     #[error(transparent)]
     Robot(#[from] bomp_robots::RobotError),
@@ -49,11 +61,16 @@ impl BompError {
             BompError::Invalid { .. } => 5,
             BompError::Robot(bomp_robots::RobotError::Unreachable { .. }) => 6,
             BompError::Robot(_) => 5,
+            BompError::NoPick { .. } => 7,
+            BompError::NotSolved { .. } => 8,
         }
     }
 
     /// An [`BompError::Invalid`] from anything printable.
     pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
-        BompError::Invalid { what: what.into(), message: message.into() }
+        BompError::Invalid {
+            what: what.into(),
+            message: message.into(),
+        }
     }
 }

@@ -38,6 +38,7 @@ pub mod scene;
 pub mod sqp;
 pub mod timeopt;
 mod trajectory;
+pub mod trajectory_file;
 pub mod warmstart;
 mod workcell;
 

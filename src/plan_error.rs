@@ -30,9 +30,13 @@ pub enum PlanError {
 
 impl PlanError {
     pub(crate) fn qp(e: bomp_solvers::QpError) -> Self {
-        PlanError::Qp { message: e.to_string() }
+        PlanError::Qp {
+            message: e.to_string(),
+        }
     }
     pub(crate) fn numerical(e: bomp_robots::RobotError) -> Self {
-        PlanError::Numerical { message: e.to_string() }
+        PlanError::Numerical {
+            message: e.to_string(),
+        }
     }
 }

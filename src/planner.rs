@@ -108,13 +108,23 @@ pub struct Planner<R, E, Q> {
     backend: Q,
     settings: PlannerSettings,
     warm_starter: Box<dyn WarmStarter>,
-    observer: Option<Box<dyn FnMut(&Progress) + Send>>,
+    observer: Option<Observer>,
 }
+
+/// A progress callback.
+pub type Observer = Box<dyn FnMut(&Progress) + Send>;
 
 impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
     /// A planner with the default settings and the linear 160 ms warm start.
     pub fn new(robot: R, env: E, backend: Q) -> Self {
-        Self { robot, env, backend, settings: PlannerSettings::default(), warm_starter: Box::new(LinearWarmStart::default()), observer: None }
+        Self {
+            robot,
+            env,
+            backend,
+            settings: PlannerSettings::default(),
+            warm_starter: Box::new(LinearWarmStart::default()),
+            observer: None,
+        }
     }
 
     /// Replaces the settings (validated when planning).
@@ -130,7 +140,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
     }
 
     /// Calls `f` after every duration the time search tries.
-    pub fn with_observer(mut self, f: Box<dyn FnMut(&Progress) + Send>) -> Self {
+    pub fn with_observer(mut self, f: Observer) -> Self {
         self.observer = Some(f);
         self
     }
@@ -157,25 +167,65 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let started = Instant::now();
         self.settings.validate()?;
         if problem.start().len() != self.robot.dof() {
-            return Err(PlanError::Invalid { what: "problem".into(), message: "built for a robot with another number of joints".into() });
+            return Err(PlanError::Invalid {
+                what: "problem".into(),
+                message: "built for a robot with another number of joints".into(),
+            });
         }
         let settings = self.settings.clone();
         let deadline = started + Duration::from_secs_f64(settings.time_limit);
-        let mut metrics = PlanMetrics { warm_start: self.warm_starter.name().to_string(), ..PlanMetrics::default() };
-        let req = WarmStartRequest { start: problem.start(), goal: problem.goal(), horizon: settings.horizon, limits: self.robot.limits() };
+        let mut metrics = PlanMetrics {
+            warm_start: self.warm_starter.name().to_string(),
+            ..PlanMetrics::default()
+        };
+        let req = WarmStartRequest {
+            start: problem.start(),
+            goal: problem.goal(),
+            horizon: settings.horizon,
+            limits: self.robot.limits(),
+        };
         let warm = self.warm_starter.warm_start(&req)?;
         let init = warm.trajectory;
         let h = settings.horizon;
         let n = self.robot.dof();
-        if init.dof != n || init.horizon() != h || init.q.len() != (h + 1) * n || init.v.len() != (h + 1) * n || init.a.len() != (h + 1) * n {
-            return Err(PlanError::Invalid { what: "warm start".into(), message: format!("expected {h} segments of {n} joints") });
+        if init.dof != n
+            || init.horizon() != h
+            || init.q.len() != (h + 1) * n
+            || init.v.len() != (h + 1) * n
+            || init.a.len() != (h + 1) * n
+        {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: format!("expected {h} segments of {n} joints"),
+            });
         }
-        if !(init.t_step.is_finite() && init.t_step > 0.0) || init.q.iter().chain(&init.v).chain(&init.a).chain(&init.j).any(|x| !x.is_finite()) {
-            return Err(PlanError::Invalid { what: "warm start".into(), message: "contains a non-finite value".into() });
+        if !(init.t_step.is_finite() && init.t_step > 0.0)
+            || init
+                .q
+                .iter()
+                .chain(&init.v)
+                .chain(&init.a)
+                .chain(&init.j)
+                .any(|x| !x.is_finite())
+        {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: "contains a non-finite value".into(),
+            });
         }
         let observer = &mut self.observer;
-        let mut sqp = Sqp::new(&self.robot, &self.env, &mut self.backend, &settings, problem);
-        let finish = |status: PlanStatus, traj: Option<Trajectory>, stats: SqpStats, mut metrics: PlanMetrics, min_clearance: Option<f64>| {
+        let mut sqp = Sqp::new(
+            &self.robot,
+            &self.env,
+            &mut self.backend,
+            &settings,
+            problem,
+        );
+        let finish = |status: PlanStatus,
+                      traj: Option<Trajectory>,
+                      stats: SqpStats,
+                      mut metrics: PlanMetrics,
+                      min_clearance: Option<f64>| {
             metrics.compute_s = started.elapsed().as_secs_f64();
             metrics.sqp_iterations = stats.iterations;
             metrics.qp_solves = stats.qp_solves;
@@ -183,14 +233,30 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             metrics.qp_s = stats.qp_time;
             metrics.collision_s = stats.collision_time;
             metrics.min_clearance = min_clearance;
-            PlanReport { status, trajectory: traj, metrics }
+            PlanReport {
+                status,
+                trajectory: traj,
+                metrics,
+            }
         };
         let tol = settings.acceptance_tolerance;
         if sqp.model().config_distance(problem.start(), 1.0)? < -tol {
-            return Ok(finish(PlanStatus::StartInCollision, None, sqp.stats, metrics, None));
+            return Ok(finish(
+                PlanStatus::StartInCollision,
+                None,
+                sqp.stats,
+                metrics,
+                None,
+            ));
         }
         if sqp.model().config_distance(problem.goal(), 1.0)? < -tol {
-            return Ok(finish(PlanStatus::GoalInCollision, None, sqp.stats, metrics, None));
+            return Ok(finish(
+                PlanStatus::GoalInCollision,
+                None,
+                sqp.stats,
+                metrics,
+                None,
+            ));
         }
 
         let lower = t_step_lower_bound(problem.start(), problem.goal(), self.robot.limits(), h);
@@ -201,7 +267,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let mut notify = |t_step: f64, feasible: bool, metrics: &mut PlanMetrics| {
             metrics.trials.push(Trial { t_step, feasible });
             if let Some(f) = observer.as_mut() {
-                f(&Progress { t_step, feasible, elapsed: started.elapsed() });
+                f(&Progress {
+                    t_step,
+                    feasible,
+                    elapsed: started.elapsed(),
+                });
             }
         };
         // 1. The first feasible duration, growing from the warm start's.
@@ -213,7 +283,13 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                     break traj;
                 }
                 SqpOutcome::TimeLimit => {
-                    return Ok(finish(PlanStatus::TimeLimit, None, sqp.stats, metrics, None));
+                    return Ok(finish(
+                        PlanStatus::TimeLimit,
+                        None,
+                        sqp.stats,
+                        metrics,
+                        None,
+                    ));
                 }
                 SqpOutcome::LimitsInfeasible => notify(t, false, &mut metrics),
                 SqpOutcome::InCollision { last, .. } => {
@@ -226,7 +302,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             }
             infeasible_below = infeasible_below.max(t);
             if t >= settings.max_t_step {
-                let status = if any_dynamic { PlanStatus::Infeasible } else { PlanStatus::LimitsInfeasible };
+                let status = if any_dynamic {
+                    PlanStatus::Infeasible
+                } else {
+                    PlanStatus::LimitsInfeasible
+                };
                 return Ok(finish(status, None, sqp.stats, metrics, None));
             }
             t = (t * 1.5).min(settings.max_t_step);
@@ -265,8 +345,17 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 }
             }
         }
-        let clearance = sqp.model().min_distance_dense(&best, settings.verify_samples_per_segment, 1.0)? + settings.inflation;
-        Ok(finish(PlanStatus::Solved, Some(best), sqp.stats, metrics, Some(clearance)))
+        let clearance =
+            sqp.model()
+                .min_distance_dense(&best, settings.verify_samples_per_segment, 1.0)?
+                + settings.inflation;
+        Ok(finish(
+            PlanStatus::Solved,
+            Some(best),
+            sqp.stats,
+            metrics,
+            Some(clearance),
+        ))
     }
 }
 

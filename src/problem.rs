@@ -37,7 +37,10 @@ impl PlanningProblem {
     ) -> Result<Self, PlanError> {
         let lim = robot.limits();
         for (what, q) in [("start", &start), ("goal", &goal)] {
-            bomp_robots::check_q(q, robot.dof()).map_err(|e| PlanError::Invalid { what: what.into(), message: e.to_string() })?;
+            bomp_robots::check_q(q, robot.dof()).map_err(|e| PlanError::Invalid {
+                what: what.into(),
+                message: e.to_string(),
+            })?;
             if !lim.contains(q, 1e-9) {
                 return Err(PlanError::Invalid {
                     what: what.into(),
@@ -46,16 +49,31 @@ impl PlanningProblem {
             }
         }
         if capsules.is_empty() {
-            return Err(PlanError::Invalid { what: "capsules".into(), message: "no tool or box capsules to check for collisions".into() });
+            return Err(PlanError::Invalid {
+                what: "capsules".into(),
+                message: "no tool or box capsules to check for collisions".into(),
+            });
         }
         for (i, c) in capsules.iter().enumerate() {
             let s = &c.capsule.segment;
-            let finite = s.a.coords.iter().chain(s.b.coords.iter()).all(|x| x.is_finite());
-            if !finite || !(c.capsule.radius.is_finite() && c.capsule.radius > 0.0) {
-                return Err(PlanError::Invalid { what: format!("capsules[{i}]"), message: "endpoints must be finite and the radius > 0".into() });
+            let finite =
+                s.a.coords
+                    .iter()
+                    .chain(s.b.coords.iter())
+                    .all(|x| x.is_finite());
+            if !(finite && c.capsule.radius.is_finite() && c.capsule.radius > 0.0) {
+                return Err(PlanError::Invalid {
+                    what: format!("capsules[{i}]"),
+                    message: "endpoints must be finite and the radius > 0".into(),
+                });
             }
         }
-        Ok(Self { start, goal, capsules, grasp: None })
+        Ok(Self {
+            start,
+            goal,
+            capsules,
+            grasp: None,
+        })
     }
 
     /// Attaches the grasp record written into the trajectory file.

@@ -2,7 +2,9 @@
 
 use std::path::Path;
 
-use bomp_environments::{Bin, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, GridSpec, HeightMap, HeightMapJson};
+use bomp_environments::{
+    Bin, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, GridSpec, HeightMap, HeightMapJson,
+};
 use bomp_robots::{AttachedCapsule, GraspedBox, Robot, Tool};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -38,9 +40,15 @@ pub struct Scene {
 impl Scene {
     /// Parses and validates scene JSON; `origin` names the file in messages.
     pub fn from_json_str(text: &str, origin: &Path) -> Result<Self, BompError> {
-        let scene: Scene = serde_json::from_str(text).map_err(|e| BompError::Parse { path: origin.to_path_buf(), message: e.to_string() })?;
+        let scene: Scene = serde_json::from_str(text).map_err(|e| BompError::Parse {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })?;
         scene.validate().map_err(|e| match e {
-            BompError::Invalid { what, message } => BompError::Parse { path: origin.to_path_buf(), message: format!("{what}: {message}") },
+            BompError::Invalid { what, message } => BompError::Parse {
+                path: origin.to_path_buf(),
+                message: format!("{what}: {message}"),
+            },
             other => other,
         })?;
         Ok(scene)
@@ -48,14 +56,21 @@ impl Scene {
 
     /// Reads a scene file.
     pub fn from_file(path: &Path) -> Result<Self, BompError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BompError::Io { action: "read", path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| BompError::Io {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_json_str(&text, path)
     }
 
     /// Checks the format tag, the bin, every box (finite, inside the bin) and the indices.
     pub fn validate(&self) -> Result<(), BompError> {
         if self.format != SCENE_FORMAT {
-            return Err(BompError::invalid("format", format!("is '{}', expected '{SCENE_FORMAT}'", self.format)));
+            return Err(BompError::invalid(
+                "format",
+                format!("is '{}', expected '{SCENE_FORMAT}'", self.format),
+            ));
         }
         let env_err = |e: bomp_environments::EnvError| BompError::invalid("scene", e.to_string());
         self.bin.validate().map_err(env_err)?;
@@ -64,22 +79,37 @@ impl Scene {
         for (i, b) in self.boxes.iter().enumerate() {
             let [x, y, z] = b.position;
             let slack = 1e-3;
-            if x < lo[0] - slack || x > hi[0] + slack || y < lo[1] - slack || y > hi[1] + slack || z < self.bin.floor_z() - slack {
-                return Err(BompError::invalid(format!("boxes[{i}].position"), format!("{:?} lies outside the bin", b.position)));
+            if x < lo[0] - slack
+                || x > hi[0] + slack
+                || y < lo[1] - slack
+                || y > hi[1] + slack
+                || z < self.bin.floor_z() - slack
+            {
+                return Err(BompError::invalid(
+                    format!("boxes[{i}].position"),
+                    format!("{:?} lies outside the bin", b.position),
+                ));
             }
         }
         if let Some(t) = self.target_box {
             if t >= self.boxes.len() {
-                return Err(BompError::invalid("target_box", format!("is {t} but the scene has {} boxes", self.boxes.len())));
+                return Err(BompError::invalid(
+                    "target_box",
+                    format!("is {t} but the scene has {} boxes", self.boxes.len()),
+                ));
             }
         }
         if let Some(g) = &self.goal_q {
             if let Some((i, x)) = g.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-                return Err(BompError::invalid(format!("goal_q[{i}]"), format!("is {x}; give finite angles")));
+                return Err(BompError::invalid(
+                    format!("goal_q[{i}]"),
+                    format!("is {x}; give finite angles"),
+                ));
             }
         }
         if let Some(hm) = &self.heightmap {
-            HeightMap::try_from(hm.clone()).map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
+            HeightMap::try_from(hm.clone())
+                .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
         }
         Ok(())
     }
@@ -87,7 +117,8 @@ impl Scene {
     /// The height map: the stored one, or one computed from the boxes over the bin's inner
     /// footprint at `rows × cols`.
     pub fn height_map(&self, rows: usize, cols: usize) -> Result<HeightMap, BompError> {
-        let env_err = |e: bomp_environments::EnvError| BompError::invalid("heightmap", e.to_string());
+        let env_err =
+            |e: bomp_environments::EnvError| BompError::invalid("heightmap", e.to_string());
         match &self.heightmap {
             Some(hm) => HeightMap::try_from(hm.clone()).map_err(env_err),
             None => {
@@ -102,7 +133,15 @@ impl Scene {
         self.boxes
             .iter()
             .enumerate()
-            .map(|(i, b)| (i, b.corners().iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max)))
+            .map(|(i, b)| {
+                (
+                    i,
+                    b.corners()
+                        .iter()
+                        .map(|p| p.z)
+                        .fold(f64::NEG_INFINITY, f64::max),
+                )
+            })
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(i, _)| i)
     }
@@ -145,7 +184,9 @@ impl std::fmt::Display for PickFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             PickFailure::NoBoxes => write!(f, "the scene has no boxes to pick"),
-            PickFailure::NoFeasibleGrasp { reasons } => write!(f, "no feasible grasp: {}", reasons.join("; ")),
+            PickFailure::NoFeasibleGrasp { reasons } => {
+                write!(f, "no feasible grasp: {}", reasons.join("; "))
+            }
             PickFailure::GoalUnreachable(r) => write!(f, "the drop-off is unreachable: {r}"),
         }
     }
@@ -168,7 +209,13 @@ pub struct PickSettings {
 
 impl Default for PickSettings {
     fn default() -> Self {
-        Self { rows: 30, cols: 40, capsule_model: CapsuleModelSettings::default(), inflation: 0.01, tolerance: 0.01 }
+        Self {
+            rows: 30,
+            cols: 40,
+            capsule_model: CapsuleModelSettings::default(),
+            inflation: 0.01,
+            tolerance: 0.01,
+        }
     }
 }
 
@@ -180,7 +227,9 @@ pub fn dropoff_goal(cell: &LoadedWorkcell) -> Result<Vec<f64>, PickFailure> {
         .tool
         .tip_pose_for_suction(&Point3::from(d.point), &Vector3::z(), d.yaw)
         .map_err(|e| PickFailure::GoalUnreachable(e.to_string()))?;
-    cell.robot.solve_preferred(&tip, &cell.reference_q).map_err(|e| PickFailure::GoalUnreachable(e.to_string()))
+    cell.robot
+        .solve_preferred(&tip, &cell.reference_q)
+        .map_err(|e| PickFailure::GoalUnreachable(e.to_string()))
 }
 
 /// Chooses the target box, its suction grasp and the goal, and builds the carved environment
@@ -189,7 +238,11 @@ pub fn dropoff_goal(cell: &LoadedWorkcell) -> Result<Vec<f64>, PickFailure> {
 /// Candidates are the centres of the target box's upward-facing faces, sorted by how close their
 /// normal is to +z; for each, four tool yaws (0, ±π/2, π) are tried; a candidate is rejected when
 /// no elbow-up IK solution exists or the tool would collide with the carved environment.
-pub fn prepare_pick(scene: &Scene, cell: &LoadedWorkcell, settings: &PickSettings) -> Result<Result<Pick, PickFailure>, BompError> {
+pub fn prepare_pick(
+    scene: &Scene,
+    cell: &LoadedWorkcell,
+    settings: &PickSettings,
+) -> Result<Result<Pick, PickFailure>, BompError> {
     let Some(target) = scene.target_box.or_else(|| scene.topmost_box()) else {
         return Ok(Err(PickFailure::NoBoxes));
     };
@@ -201,7 +254,8 @@ pub fn prepare_pick(scene: &Scene, cell: &LoadedWorkcell, settings: &PickSetting
         },
     };
     let map = scene.height_map(settings.rows, settings.cols)?;
-    let base_env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &settings.capsule_model).map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
+    let base_env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &settings.capsule_model)
+        .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
     let b = &scene.boxes[target];
     let pose_box = b.pose();
     let half = b.half_extents();
@@ -222,46 +276,98 @@ pub fn prepare_pick(scene: &Scene, cell: &LoadedWorkcell, settings: &PickSetting
     let mut reasons = Vec::new();
     for (point, normal) in faces {
         let mut best: Option<(f64, Vec<f64>, nalgebra::Isometry3<f64>)> = None;
-        for yaw in [0.0, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, std::f64::consts::PI] {
-            let Ok(tip) = tool.tip_pose_for_suction(&point, &normal, yaw) else { continue };
+        for yaw in [
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+        ] {
+            let Ok(tip) = tool.tip_pose_for_suction(&point, &normal, yaw) else {
+                continue;
+            };
             if let Ok(q) = cell.robot.solve_preferred(&tip, &cell.reference_q) {
-                let d = q.iter().zip(&cell.reference_q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let d = q
+                    .iter()
+                    .zip(&cell.reference_q)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
                 if best.as_ref().is_none_or(|(bd, _, _)| d < *bd) {
                     best = Some((d, q, tip));
                 }
             }
         }
         let Some((_, start, tip)) = best else {
-            reasons.push(format!("face with normal [{:.2}, {:.2}, {:.2}]: no elbow-up IK solution", normal.x, normal.y, normal.z));
+            reasons.push(format!(
+                "face with normal [{:.2}, {:.2}, {:.2}]: no elbow-up IK solution",
+                normal.x, normal.y, normal.z
+            ));
             continue;
         };
-        let grasped = GraspedBox { size: b.half_extents() * 2.0, pose_tip_box: tip.inverse() * pose_box };
+        let grasped = GraspedBox {
+            size: b.half_extents() * 2.0,
+            pose_tip_box: tip.inverse() * pose_box,
+        };
         let box_caps = grasped.default_capsules();
-        let world: Vec<_> = box_caps.iter().map(|c| c.to_world(&tip, settings.inflation)).collect();
+        let world: Vec<_> = box_caps
+            .iter()
+            .map(|c| c.to_world(&tip, settings.inflation))
+            .collect();
         let mut env = base_env.clone();
         let carved = env.carve(&world, 0.0);
         let mut capsules = tool.capsules();
         capsules.extend(box_caps);
-        let model = CollisionModel { robot: &cell.robot, env: &env, capsules: &capsules, inflation: settings.inflation, activation: 0.0, speed_floor: 0.0, samples: 1 };
-        let d = model.config_distance(&start, 1.0).map_err(|e| BompError::invalid("grasp", e.to_string()))?;
+        let model = CollisionModel {
+            robot: &cell.robot,
+            env: &env,
+            capsules: &capsules,
+            inflation: settings.inflation,
+            activation: 0.0,
+            speed_floor: 0.0,
+            samples: 1,
+        };
+        let d = model
+            .config_distance(&start, 1.0)
+            .map_err(|e| BompError::invalid("grasp", e.to_string()))?;
         if d < -settings.tolerance {
-            reasons.push(format!("face with normal [{:.2}, {:.2}, {:.2}]: the tool collides ({:.3} m)", normal.x, normal.y, normal.z, d));
+            reasons.push(format!(
+                "face with normal [{:.2}, {:.2}, {:.2}]: the tool collides ({:.3} m)",
+                normal.x, normal.y, normal.z, d
+            ));
             continue;
         }
-        let grasp = GraspRecord { box_index: Some(target), suction_point: point.coords.into(), normal: normal.into() };
-        return Ok(Ok(Pick { env, start, goal, capsules, grasp, grasped, carved }));
+        let grasp = GraspRecord {
+            box_index: Some(target),
+            suction_point: point.coords.into(),
+            normal: normal.into(),
+        };
+        return Ok(Ok(Pick {
+            env,
+            start,
+            goal,
+            capsules,
+            grasp,
+            grasped,
+            carved,
+        }));
     }
     Ok(Err(PickFailure::NoFeasibleGrasp { reasons }))
 }
 
 /// Joint-space distance check helper for tests: the robot's tip position at `q`.
 pub fn tip_point(robot: &dyn Robot, q: &[f64]) -> Option<Point3<f64>> {
-    robot.tip_pose(q).ok().map(|p| Point3::from(p.translation.vector))
+    robot
+        .tip_pose(q)
+        .ok()
+        .map(|p| Point3::from(p.translation.vector))
 }
 
 /// The paper's four box sizes (4×4×2, 6×4×3, 7×5×2, 9×6×3 in), m.
-pub const PAPER_BOX_SIZES: [[f64; 3]; 4] =
-    [[0.1016, 0.1016, 0.0508], [0.1524, 0.1016, 0.0762], [0.1778, 0.127, 0.0508], [0.2286, 0.1524, 0.0762]];
+pub const PAPER_BOX_SIZES: [[f64; 3]; 4] = [
+    [0.1016, 0.1016, 0.0508],
+    [0.1524, 0.1016, 0.0762],
+    [0.1778, 0.127, 0.0508],
+    [0.2286, 0.1524, 0.0762],
+];
 
 /// SplitMix64, for seeded fixtures without an extra dependency.
 #[derive(Clone, Debug)]
@@ -309,7 +415,8 @@ impl Scene {
                     if size[0] > cx - 0.01 || size[1] > cy - 0.01 {
                         size.swap(0, 1);
                     }
-                    let jitter = |r: &mut SplitMix64, room: f64| (r.next_f64() - 0.5) * room.max(0.0);
+                    let jitter =
+                        |r: &mut SplitMix64, room: f64| (r.next_f64() - 0.5) * room.max(0.0);
                     let x = lo[0] + cx * (ix as f64 + 0.5) + jitter(&mut rng, cx - size[0] - 0.01);
                     let y = lo[1] + cy * (iy as f64 + 0.5) + jitter(&mut rng, cy - size[1] - 0.01);
                     boxes.push(BoxObject::axis_aligned(size, [x, y, z + size[2] / 2.0]));
@@ -317,6 +424,13 @@ impl Scene {
                 }
             }
         }
-        Scene { format: SCENE_FORMAT.into(), bin, boxes, heightmap: None, target_box: None, goal_q: None }
+        Scene {
+            format: SCENE_FORMAT.into(),
+            bin,
+            boxes,
+            heightmap: None,
+            target_box: None,
+            goal_q: None,
+        }
     }
 }

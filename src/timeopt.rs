@@ -11,7 +11,11 @@ pub fn rest_to_rest_time(distance: f64, vmax: f64, amax: f64, jmax: f64) -> f64 
     }
     // Time and distance to accelerate from rest to peak velocity vp (and, by symmetry, to stop).
     let accel = |vp: f64| -> (f64, f64) {
-        let t = if vp * jmax >= amax * amax { vp / amax + amax / jmax } else { 2.0 * (vp / jmax).sqrt() };
+        let t = if vp * jmax >= amax * amax {
+            vp / amax + amax / jmax
+        } else {
+            2.0 * (vp / jmax).sqrt()
+        };
         (t, vp * t / 2.0)
     };
     let (ta, da) = accel(vmax);
@@ -32,9 +36,21 @@ pub fn rest_to_rest_time(distance: f64, vmax: f64, amax: f64, jmax: f64) -> f64 
 }
 
 /// The lower bound on `t_step` for H segments: the slowest joint's rest-to-rest time over H.
-pub fn t_step_lower_bound(start: &[f64], goal: &[f64], limits: &bomp_robots::JointLimits, horizon: usize) -> f64 {
+pub fn t_step_lower_bound(
+    start: &[f64],
+    goal: &[f64],
+    limits: &bomp_robots::JointLimits,
+    horizon: usize,
+) -> f64 {
     (0..start.len())
-        .map(|i| rest_to_rest_time(goal[i] - start[i], limits.velocity[i], limits.acceleration[i], limits.jerk[i]))
+        .map(|i| {
+            rest_to_rest_time(
+                goal[i] - start[i],
+                limits.velocity[i],
+                limits.acceleration[i],
+                limits.jerk[i],
+            )
+        })
         .fold(0.0, f64::max)
         / horizon as f64
 }

@@ -57,11 +57,16 @@ impl LimitUsage {
     /// The smallest time scale factor `α` such that the trajectory retimed by `α` (durations
     /// multiplied by α) respects the rate limits: `max(u_v, √u_a, ∛u_j)`.
     pub fn saturating_scale(&self) -> f64 {
-        self.velocity.max(self.acceleration.sqrt()).max(self.jerk.cbrt())
+        self.velocity
+            .max(self.acceleration.sqrt())
+            .max(self.jerk.cbrt())
     }
     /// True when every limit holds with relative tolerance `tol`.
     pub fn within(&self, tol: f64) -> bool {
-        self.position_excess <= tol && self.velocity <= 1.0 + tol && self.acceleration <= 1.0 + tol && self.jerk <= 1.0 + tol
+        self.position_excess <= tol
+            && self.velocity <= 1.0 + tol
+            && self.acceleration <= 1.0 + tol
+            && self.jerk <= 1.0 + tol
     }
 }
 
@@ -79,13 +84,25 @@ impl Trajectory {
         let dt = t_step;
         for t in 0..h {
             for i in 0..dof {
-                let (qi, vi, ai, ji) = (q[t * dof + i], v[t * dof + i], a[t * dof + i], j[t * dof + i]);
+                let (qi, vi, ai, ji) = (
+                    q[t * dof + i],
+                    v[t * dof + i],
+                    a[t * dof + i],
+                    j[t * dof + i],
+                );
                 q.push(qi + vi * dt + ai * dt * dt / 2.0 + ji * dt * dt * dt / 6.0);
                 v.push(vi + ai * dt + ji * dt * dt / 2.0);
                 a.push(ai + ji * dt);
             }
         }
-        Self { dof, t_step, q, v, a, j }
+        Self {
+            dof,
+            t_step,
+            q,
+            v,
+            a,
+            j,
+        }
     }
 
     /// Number of segments `H`.
@@ -120,7 +137,12 @@ impl Trajectory {
         let tau = s * self.t_step;
         let n = self.dof;
         for i in 0..n {
-            let (q0, v0, a0, j0) = (self.q[t * n + i], self.v[t * n + i], self.a[t * n + i], self.j[t * n + i]);
+            let (q0, v0, a0, j0) = (
+                self.q[t * n + i],
+                self.v[t * n + i],
+                self.a[t * n + i],
+                self.j[t * n + i],
+            );
             q[i] = q0 + v0 * tau + a0 * tau * tau / 2.0 + j0 * tau * tau * tau / 6.0;
             v[i] = v0 + a0 * tau + j0 * tau * tau / 2.0;
         }
@@ -133,9 +155,19 @@ impl Trajectory {
         let time = time.clamp(0.0, self.duration());
         let t = ((time / self.t_step).floor() as usize).min(h.saturating_sub(1));
         let tau = time - t as f64 * self.t_step;
-        let mut st = State { q: vec![0.0; n], v: vec![0.0; n], a: vec![0.0; n], j: vec![0.0; n] };
+        let mut st = State {
+            q: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            j: vec![0.0; n],
+        };
         for i in 0..n {
-            let (q0, v0, a0, j0) = (self.q[t * n + i], self.v[t * n + i], self.a[t * n + i], self.j[t * n + i]);
+            let (q0, v0, a0, j0) = (
+                self.q[t * n + i],
+                self.v[t * n + i],
+                self.a[t * n + i],
+                self.j[t * n + i],
+            );
             st.q[i] = q0 + v0 * tau + a0 * tau * tau / 2.0 + j0 * tau * tau * tau / 6.0;
             st.v[i] = v0 + a0 * tau + j0 * tau * tau / 2.0;
             st.a[i] = a0 + j0 * tau;
@@ -162,9 +194,22 @@ impl Trajectory {
     /// rad/s², whichever is largest relative to 1): 0 for a trajectory built by
     /// [`from_jerk`](Self::from_jerk).
     pub fn dynamics_residual(&self) -> f64 {
-        let exact = Self::from_jerk(self.q_at(0), self.v_at(0), self.a_at(0), self.j.clone(), self.t_step);
-        let d = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        d(&self.q, &exact.q).max(d(&self.v, &exact.v)).max(d(&self.a, &exact.a))
+        let exact = Self::from_jerk(
+            self.q_at(0),
+            self.v_at(0),
+            self.a_at(0),
+            self.j.clone(),
+            self.t_step,
+        );
+        let d = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        d(&self.q, &exact.q)
+            .max(d(&self.v, &exact.v))
+            .max(d(&self.a, &exact.a))
     }
 
     /// Limit usage in continuous time: velocity extrema inside segments (where `a` crosses zero)
@@ -173,8 +218,14 @@ impl Trajectory {
         let n = self.dof;
         let h = self.horizon();
         let dt = self.t_step;
-        let mut u = LimitUsage { position_excess: f64::NEG_INFINITY, velocity: 0.0, acceleration: 0.0, jerk: 0.0 };
-        let pos_excess = |i: usize, x: f64| (x - limits.position_max[i]).max(limits.position_min[i] - x);
+        let mut u = LimitUsage {
+            position_excess: f64::NEG_INFINITY,
+            velocity: 0.0,
+            acceleration: 0.0,
+            jerk: 0.0,
+        };
+        let pos_excess =
+            |i: usize, x: f64| (x - limits.position_max[i]).max(limits.position_min[i] - x);
         for t in 0..=h {
             for i in 0..n {
                 let k = t * n + i;
@@ -216,7 +267,9 @@ impl Trajectory {
             return vec![self.state_at(0.0), self.state_at(dur)];
         }
         let count = (dur / period).floor() as usize;
-        let mut out: Vec<State> = (0..=count).map(|k| self.state_at(k as f64 * period)).collect();
+        let mut out: Vec<State> = (0..=count)
+            .map(|k| self.state_at(k as f64 * period))
+            .collect();
         if (count as f64 * period - dur).abs() > 1e-12 {
             out.push(self.state_at(dur));
         }

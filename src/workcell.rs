@@ -44,7 +44,10 @@ pub struct Dropoff {
 
 impl Default for Dropoff {
     fn default() -> Self {
-        Self { point: [0.0, 0.55, -0.10], yaw: 0.0 }
+        Self {
+            point: [0.0, 0.55, -0.10],
+            yaw: 0.0,
+        }
     }
 }
 
@@ -62,24 +65,46 @@ pub struct LoadedWorkcell {
 impl Workcell {
     /// Parses a workcell from TOML text; `origin` names the file in error messages.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self, BompError> {
-        toml::from_str(text).map_err(|e| BompError::Parse { path: origin.to_path_buf(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| BompError::Parse {
+            path: origin.to_path_buf(),
+            message: e.to_string(),
+        })
     }
 
     /// Reads and parses a workcell file.
     pub fn from_file(path: &Path) -> Result<Self, BompError> {
-        let text = std::fs::read_to_string(path).map_err(|source| BompError::Io { action: "read", path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| BompError::Io {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::from_toml_str(&text, path)
     }
 
     /// Validates the description and builds the robot; relative paths resolve against `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<LoadedWorkcell, BompError> {
         self.tool.validate()?;
-        self.bin.validate().map_err(|e| BompError::invalid("workcell.bin", e.to_string()))?;
-        if !self.dropoff.point.iter().chain([&self.dropoff.yaw]).all(|x| x.is_finite()) {
-            return Err(BompError::invalid("workcell.dropoff", "point and yaw must be finite"));
+        self.bin
+            .validate()
+            .map_err(|e| BompError::invalid("workcell.bin", e.to_string()))?;
+        if !self
+            .dropoff
+            .point
+            .iter()
+            .chain([&self.dropoff.yaw])
+            .all(|x| x.is_finite())
+        {
+            return Err(BompError::invalid(
+                "workcell.dropoff",
+                "point and yaw must be finite",
+            ));
         }
         let (robot, reference_q) = self.robot.load(base_dir)?;
-        Ok(LoadedWorkcell { spec: self.clone(), robot, reference_q })
+        Ok(LoadedWorkcell {
+            spec: self.clone(),
+            robot,
+            reference_q,
+        })
     }
 
     /// The workcell in `path`, or the default when `path` is `None`, loaded.

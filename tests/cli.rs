@@ -19,16 +19,30 @@ fn fk_prints_the_flange_pose() {
 
 #[test]
 fn ik_lists_solutions_that_fk_reproduces() {
-    let out = bomp().args(["ik", "--pose", "0.5,0.1,0.2,1,0,0,0"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = bomp()
+        .args(["ik", "--pose", "0.5,0.1,0.2,1,0,0,0"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let sols = v["solutions"].as_array().unwrap();
     assert_eq!(sols.len(), 8);
-    let q: Vec<String> = sols[0].as_array().unwrap().iter().map(|x| x.to_string()).collect();
+    let q: Vec<String> = sols[0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
     let fk = bomp().args(["fk", "--q", &q.join(",")]).output().unwrap();
     let p: serde_json::Value = serde_json::from_slice(&fk.stdout).unwrap();
     let p = p["tip_pose"].as_array().unwrap();
-    assert!((p[0].as_f64().unwrap() - 0.5).abs() < 1e-9 && (p[2].as_f64().unwrap() - 0.2).abs() < 1e-9);
+    assert!(
+        (p[0].as_f64().unwrap() - 0.5).abs() < 1e-9 && (p[2].as_f64().unwrap() - 0.2).abs() < 1e-9
+    );
 }
 
 #[test]
@@ -37,7 +51,17 @@ fn bad_input_gets_a_message_and_an_exit_code() {
         (&["fk", "--q", "0,nan,0,0,0,0"], 5, "finite"),
         (&["fk", "--q", "0,0,0"], 5, "6 joints"),
         (&["ik", "--pose", "3,0,0,0,0,0,1"], 6, "out of reach"),
-        (&["fk", "--q", "0,0,0,0,0,0", "--workcell", "/nonexistent/cell.toml"], 3, "cannot read"),
+        (
+            &[
+                "fk",
+                "--q",
+                "0,0,0,0,0,0",
+                "--workcell",
+                "/nonexistent/cell.toml",
+            ],
+            3,
+            "cannot read",
+        ),
     ];
     for (args, code, text) in cases {
         let out = bomp().args(args).output().unwrap();
@@ -54,7 +78,16 @@ fn a_workcell_with_an_unknown_key_is_rejected_with_its_name() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("cell.toml");
     std::fs::write(&path, "[tool]\nlength = 0.5\nradious = 0.01\n").unwrap();
-    let out = bomp().args(["fk", "--q", "0,0,0,0,0,0", "--workcell", path.to_str().unwrap()]).output().unwrap();
+    let out = bomp()
+        .args([
+            "fk",
+            "--q",
+            "0,0,0,0,0,0",
+            "--workcell",
+            path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(4), "{err}");
     assert!(err.contains("radious") && err.contains("line"), "{err}");

@@ -7,12 +7,20 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 fn runner(cases: u32) -> TestRunner {
-    let config = Config { cases, failure_persistence: None, ..Config::default() };
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
     TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &[11; 32]))
 }
 
 fn traj_strategy() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, f64)> {
-    (proptest::collection::vec(-2.0f64..2.0, 6), proptest::collection::vec(-50.0f64..50.0, 16 * 6), 0.02f64..0.2)
+    (
+        proptest::collection::vec(-2.0f64..2.0, 6),
+        proptest::collection::vec(-50.0f64..50.0, 16 * 6),
+        0.02f64..0.2,
+    )
 }
 
 #[test]
@@ -23,8 +31,15 @@ fn integrated_jerks_satisfy_the_dynamics_rows() {
             for s in 0..t.horizon() {
                 for i in 0..6 {
                     let (q, v, a, jj) = (t.q_at(s)[i], t.v_at(s)[i], t.a_at(s)[i], t.j_at(s)[i]);
-                    prop_assert!((t.q_at(s + 1)[i] - (q + v * dt + a * dt * dt / 2.0 + jj * dt.powi(3) / 6.0)).abs() < 1e-12);
-                    prop_assert!((t.v_at(s + 1)[i] - (v + a * dt + jj * dt * dt / 2.0)).abs() < 1e-12);
+                    prop_assert!(
+                        (t.q_at(s + 1)[i]
+                            - (q + v * dt + a * dt * dt / 2.0 + jj * dt.powi(3) / 6.0))
+                            .abs()
+                            < 1e-12
+                    );
+                    prop_assert!(
+                        (t.v_at(s + 1)[i] - (v + a * dt + jj * dt * dt / 2.0)).abs() < 1e-12
+                    );
                     prop_assert!((t.a_at(s + 1)[i] - (a + jj * dt)).abs() < 1e-12);
                 }
             }
@@ -53,13 +68,25 @@ fn continuous_time_limit_usage_bounds_dense_sampling() {
                     vmax = vmax.max(st.v[i].abs() / limits.velocity[i]);
                 }
             }
-            prop_assert!(u.velocity >= vmax - 1e-9, "exact {} < sampled {vmax}", u.velocity);
-            prop_assert!(u.velocity <= vmax * 1.001 + 1e-9, "exact {} far above sampled {vmax}", u.velocity);
+            prop_assert!(
+                u.velocity >= vmax - 1e-9,
+                "exact {} < sampled {vmax}",
+                u.velocity
+            );
+            prop_assert!(
+                u.velocity <= vmax * 1.001 + 1e-9,
+                "exact {} far above sampled {vmax}",
+                u.velocity
+            );
             // retiming to the saturating scale puts the worst rate exactly at its limit
             let alpha = u.saturating_scale();
             if alpha > 0.0 {
                 let r = t.retimed(alpha).limit_usage(&limits);
-                prop_assert!(r.velocity <= 1.0 + 1e-9 && r.acceleration <= 1.0 + 1e-9 && r.jerk <= 1.0 + 1e-9);
+                prop_assert!(
+                    r.velocity <= 1.0 + 1e-9
+                        && r.acceleration <= 1.0 + 1e-9
+                        && r.jerk <= 1.0 + 1e-9
+                );
                 let worst = r.velocity.max(r.acceleration).max(r.jerk);
                 prop_assert!((worst - 1.0).abs() < 1e-9);
                 prop_assert!(t.retimed(alpha).dynamics_residual() < 1e-9);
@@ -85,7 +112,11 @@ fn rest_to_rest_bound_matches_ruckig() {
             let mut traj = rsruckig::prelude::Trajectory::<1>::new(None);
             otg.calculate(&inp, &mut traj).unwrap();
             let ours = rest_to_rest_time(d, v, a, j);
-            prop_assert!((ours - traj.get_duration()).abs() < 1e-6 * (1.0 + ours), "ours {ours} ruckig {}", traj.get_duration());
+            prop_assert!(
+                (ours - traj.get_duration()).abs() < 1e-6 * (1.0 + ours),
+                "ours {ours} ruckig {}",
+                traj.get_duration()
+            );
             Ok(())
         })
         .unwrap();

@@ -20,10 +20,26 @@ pub struct DemoArgs {
 }
 
 pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let w = |out: &mut dyn std::io::Write, s: String| writeln!(out, "{s}").map_err(|source| BompError::Io { action: "write", path: "<stdout>".into(), source });
+    let w = |out: &mut dyn std::io::Write, s: String| {
+        writeln!(out, "{s}").map_err(|source| BompError::Io {
+            action: "write",
+            path: "<stdout>".into(),
+            source,
+        })
+    };
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let mut scene = Scene::stacked_fixture(cell.spec.bin, args.seed, 3);
-    w(out, format!("scene     seed {} : {} boxes in a {:.3} x {:.3} x {:.3} m bin (stacked fixture)", args.seed, scene.boxes.len(), scene.bin.inner_size[0], scene.bin.inner_size[1], scene.bin.inner_size[2]))?;
+    w(
+        out,
+        format!(
+            "scene     seed {} : {} boxes in a {:.3} x {:.3} x {:.3} m bin (stacked fixture)",
+            args.seed,
+            scene.boxes.len(),
+            scene.bin.inner_size[0],
+            scene.bin.inner_size[1],
+            scene.bin.inner_size[2]
+        ),
+    )?;
     let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
         Ok(p) => p,
         Err(why) => {
@@ -35,25 +51,94 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     scene.goal_q = Some(pick.goal.clone());
     let g = &pick.grasp;
     w(out, format!("grasp     box {} at [{:.3}, {:.3}, {:.3}], normal [{:.2}, {:.2}, {:.2}], {} cells carved", g.box_index.unwrap_or(0), g.suction_point[0], g.suction_point[1], g.suction_point[2], g.normal[0], g.normal[1], g.normal[2], pick.carved.len()))?;
-    let problem = PlanningProblem::new(&cell.robot, pick.start.clone(), pick.goal.clone(), pick.capsules.clone()).map_err(|e| BompError::invalid("problem", e.to_string()))?.with_grasp(pick.grasp.clone());
-    let mut planner = Planner::new(cell.robot.clone(), pick.env, bomp_solvers::ClarabelBackend::new(Default::default()));
-    let report = planner.plan(&problem).map_err(|e| BompError::invalid("plan", e.to_string()))?;
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )
+    .map_err(|e| BompError::invalid("problem", e.to_string()))?
+    .with_grasp(pick.grasp.clone());
+    let mut planner = Planner::new(
+        cell.robot.clone(),
+        pick.env,
+        bomp_solvers::ClarabelBackend::new(Default::default()),
+    );
+    let report = planner
+        .plan(&problem)
+        .map_err(|e| BompError::invalid("plan", e.to_string()))?;
     let m = &report.metrics;
     w(out, format!("status    {}", report.status.as_str()))?;
     if let Some(t) = &report.trajectory {
-        w(out, format!("motion    {:.3} s ({} segments of {:.1} ms)", t.duration(), t.horizon(), t.t_step * 1e3))?;
+        w(
+            out,
+            format!(
+                "motion    {:.3} s ({} segments of {:.1} ms)",
+                t.duration(),
+                t.horizon(),
+                t.t_step * 1e3
+            ),
+        )?;
+        let u = t.limit_usage(bomp_robots::Robot::limits(&cell.robot));
+        w(
+            out,
+            format!(
+                "limits    peak |v| {:.0}%, |a| {:.0}%, |j| {:.0}% of the limits (continuous time)",
+                u.velocity * 100.0,
+                u.acceleration * 100.0,
+                u.jerk * 100.0
+            ),
+        )?;
     }
     if let Some(c) = m.min_clearance {
         w(out, format!("clearance {:.4} m", c))?;
     }
-    w(out, format!("compute   {:.3} s, {} QP solves, {} SQP steps, durations tried: {}", m.compute_s, m.qp_solves, m.sqp_iterations, m.trials.iter().map(|t| format!("{:.0} ms {}", t.t_step * 1e3, if t.feasible { "ok" } else { "x" })).collect::<Vec<_>>().join(", ")))?;
-    std::fs::create_dir_all(&args.out).map_err(|source| BompError::Io { action: "write", path: args.out.clone(), source })?;
+    w(
+        out,
+        format!(
+            "compute   {:.3} s, {} QP solves, {} SQP steps, durations tried: {}",
+            m.compute_s,
+            m.qp_solves,
+            m.sqp_iterations,
+            m.trials
+                .iter()
+                .map(|t| format!(
+                    "{:.0} ms {}",
+                    t.t_step * 1e3,
+                    if t.feasible { "ok" } else { "x" }
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    )?;
+    std::fs::create_dir_all(&args.out).map_err(|source| BompError::Io {
+        action: "write",
+        path: args.out.clone(),
+        source,
+    })?;
     let scene_path = args.out.join("scene.json");
-    write_atomic(&scene_path, &serde_json::to_string_pretty(&scene).map_err(|e| BompError::invalid("scene", e.to_string()))?)?;
+    write_atomic(
+        &scene_path,
+        &serde_json::to_string_pretty(&scene)
+            .map_err(|e| BompError::invalid("scene", e.to_string()))?,
+    )?;
     w(out, format!("wrote     {}", scene_path.display()))?;
     if let Some(t) = &report.trajectory {
         let path = args.out.join("trajectory.json");
-        write_atomic(&path, &serde_json::to_string_pretty(t).map_err(|e| BompError::invalid("trajectory", e.to_string()))?)?;
+        let input = crate::trajectory_file::TrajectoryFileInput {
+            robot: &cell.robot,
+            capsules: problem.capsules(),
+            inflation: planner.settings().inflation,
+            grasp: problem.grasp(),
+            metrics: &report.metrics,
+            sample_period: None,
+        };
+        let doc = crate::trajectory_file::trajectory_json(t, &input);
+        write_atomic(
+            &path,
+            &serde_json::to_string_pretty(&doc)
+                .map_err(|e| BompError::invalid("trajectory", e.to_string()))?,
+        )?;
         w(out, format!("wrote     {}", path.display()))?;
     }
     Ok(())

@@ -19,5 +19,8 @@ pub(super) fn run(args: FkArgs, out: &mut dyn std::io::Write) -> Result<(), Bomp
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
     let q = parse_list("--q", &args.q)?;
     let pose = cell.robot.tip_pose(&q)?;
-    write_json(out, &serde_json::json!({ "tip_pose": pose_to_array(&pose) }))
+    write_json(
+        out,
+        &serde_json::json!({ "tip_pose": pose_to_array(&pose) }),
+    )
 }

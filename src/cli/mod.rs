@@ -3,6 +3,7 @@
 mod demo;
 mod fk;
 mod ik;
+mod plan;
 
 use std::path::PathBuf;
 
@@ -24,6 +25,8 @@ pub struct Cli {
 pub enum Command {
     /// Plan one pick on a generated bin and write the scene and trajectory.
     Demo(demo::DemoArgs),
+    /// Plan a scene's pick and write the trajectory file.
+    Plan(plan::PlanArgs),
     /// Forward kinematics: the tip pose for a joint configuration.
     Fk(fk::FkArgs),
     /// Inverse kinematics: every joint configuration that reaches a tip pose.
@@ -43,6 +46,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
     match cli.command {
         Command::Demo(args) => demo::run(args, out),
         Command::Fk(args) => fk::run(args, out),
+        Command::Plan(args) => plan::run(args, out),
         Command::Ik(args) => ik::run(args, out),
     }
 }
@@ -65,9 +69,17 @@ pub(crate) fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>, BompError> 
 }
 
 /// Writes a JSON value and a newline.
-pub(crate) fn write_json(out: &mut dyn std::io::Write, value: &serde_json::Value) -> Result<(), BompError> {
-    let text = serde_json::to_string(value).map_err(|e| BompError::invalid("output", e.to_string()))?;
-    writeln!(out, "{text}").map_err(|source| BompError::Io { action: "write", path: "<stdout>".into(), source })
+pub(crate) fn write_json(
+    out: &mut dyn std::io::Write,
+    value: &serde_json::Value,
+) -> Result<(), BompError> {
+    let text =
+        serde_json::to_string(value).map_err(|e| BompError::invalid("output", e.to_string()))?;
+    writeln!(out, "{text}").map_err(|source| BompError::Io {
+        action: "write",
+        path: "<stdout>".into(),
+        source,
+    })
 }
 
 /// A pose as `[x, y, z, qx, qy, qz, qw]`.
@@ -81,7 +93,11 @@ pub(crate) fn pose_to_array(pose: &nalgebra::Isometry3<f64>) -> [f64; 7] {
 /// is ever left behind.
 pub(crate) fn write_atomic(path: &std::path::Path, text: &str) -> Result<(), BompError> {
     let tmp = path.with_extension("tmp");
-    let io = |source| BompError::Io { action: "write", path: path.to_path_buf(), source };
+    let io = |source| BompError::Io {
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    };
     std::fs::write(&tmp, text).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
 }

@@ -27,8 +27,18 @@ use crate::{PlanError, Trajectory};
 fn hermite(s: f64) -> ([f64; 4], [f64; 4]) {
     let (s2, s3) = (s * s, s * s * s);
     (
-        [2.0 * s3 - 3.0 * s2 + 1.0, s3 - 2.0 * s2 + s, -2.0 * s3 + 3.0 * s2, s3 - s2],
-        [6.0 * s2 - 6.0 * s, 3.0 * s2 - 4.0 * s + 1.0, -6.0 * s2 + 6.0 * s, 3.0 * s2 - 2.0 * s],
+        [
+            2.0 * s3 - 3.0 * s2 + 1.0,
+            s3 - 2.0 * s2 + s,
+            -2.0 * s3 + 3.0 * s2,
+            s3 - s2,
+        ],
+        [
+            6.0 * s2 - 6.0 * s,
+            3.0 * s2 - 4.0 * s + 1.0,
+            -6.0 * s2 + 6.0 * s,
+            3.0 * s2 - 2.0 * s,
+        ],
     )
 }
 
@@ -79,7 +89,11 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
     fn world_capsules(&self, q: &[f64], out: &mut Vec<Capsule>) -> Result<(), PlanError> {
         let pose = self.robot.tip_pose(q).map_err(PlanError::numerical)?;
         out.clear();
-        out.extend(self.capsules.iter().map(|c| c.to_world(&pose, self.inflation)));
+        out.extend(
+            self.capsules
+                .iter()
+                .map(|c| c.to_world(&pose, self.inflation)),
+        );
         Ok(())
     }
 
@@ -88,7 +102,11 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
     pub fn config_distance(&self, q: &[f64], horizon: f64) -> Result<f64, PlanError> {
         let mut caps = Vec::with_capacity(self.capsules.len());
         self.world_capsules(q, &mut caps)?;
-        Ok(caps.iter().filter_map(|c| self.env.clearance(c, horizon)).map(|c| c.distance).fold(horizon, f64::min))
+        Ok(caps
+            .iter()
+            .filter_map(|c| self.env.clearance(c, horizon))
+            .map(|c| c.distance)
+            .fold(horizon, f64::min))
     }
 
     /// Evaluates D_t. With `weights = None` the CHOMP weights are computed here (and written
@@ -121,8 +139,15 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
             let s = k as f64 / k_total as f64;
             let (b, db) = hermite(s);
             for i in 0..n {
-                q[i] = b[0] * seg.q0[i] + b[1] * dt * seg.v0[i] + b[2] * seg.q1[i] + b[3] * dt * seg.v1[i];
-                qd[i] = (db[0] * seg.q0[i] + db[1] * dt * seg.v0[i] + db[2] * seg.q1[i] + db[3] * dt * seg.v1[i]) / dt;
+                q[i] = b[0] * seg.q0[i]
+                    + b[1] * dt * seg.v0[i]
+                    + b[2] * seg.q1[i]
+                    + b[3] * dt * seg.v1[i];
+                qd[i] = (db[0] * seg.q0[i]
+                    + db[1] * dt * seg.v0[i]
+                    + db[2] * seg.q1[i]
+                    + db[3] * dt * seg.v1[i])
+                    / dt;
             }
             self.world_capsules(&q, &mut caps)?;
             for (c, cap) in caps.iter().enumerate() {
@@ -136,7 +161,9 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                 min_d = min_d.min(cl.distance);
                 let need_jac = weights.is_none() || grad.is_some();
                 if need_jac {
-                    self.robot.point_jacobian(&q, tip, &cl.point, &mut jac).map_err(PlanError::numerical)?;
+                    self.robot
+                        .point_jacobian(&q, tip, &cl.point, &mut jac)
+                        .map_err(PlanError::numerical)?;
                 }
                 let w = match weights {
                     Some(w) => w[idx],
@@ -170,13 +197,23 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
     }
 
     /// D_t with its gradient by the chosen method.
-    pub fn segment_cost(&self, seg: SegmentEnds<'_>, dt: f64, mode: JacobianMode, fd_step: f64) -> Result<SegmentCost, PlanError> {
+    pub fn segment_cost(
+        &self,
+        seg: SegmentEnds<'_>,
+        dt: f64,
+        mode: JacobianMode,
+        fd_step: f64,
+    ) -> Result<SegmentCost, PlanError> {
         let n = seg.q0.len();
         let mut grad = vec![0.0; 4 * n];
         match mode {
             JacobianMode::Analytic => {
                 let (value, min_distance) = self.eval(seg, dt, None, None, Some(&mut grad))?;
-                Ok(SegmentCost { value, grad, min_distance })
+                Ok(SegmentCost {
+                    value,
+                    grad,
+                    min_distance,
+                })
             }
             JacobianMode::FiniteDifference => {
                 let mut weights = Vec::new();
@@ -187,20 +224,34 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                     let mut f = [0.0; 2];
                     for (slot, sign) in f.iter_mut().zip([1.0, -1.0]) {
                         x[k] = orig + sign * fd_step;
-                        let ends = SegmentEnds { q0: &x[..n], v0: &x[n..2 * n], q1: &x[2 * n..3 * n], v1: &x[3 * n..] };
+                        let ends = SegmentEnds {
+                            q0: &x[..n],
+                            v0: &x[n..2 * n],
+                            q1: &x[2 * n..3 * n],
+                            v1: &x[3 * n..],
+                        };
                         *slot = self.eval(ends, dt, Some(&weights), None, None)?.0;
                     }
                     x[k] = orig;
                     grad[k] = (f[0] - f[1]) / (2.0 * fd_step);
                 }
-                Ok(SegmentCost { value, grad, min_distance })
+                Ok(SegmentCost {
+                    value,
+                    grad,
+                    min_distance,
+                })
             }
         }
     }
 
     /// Smallest inflated signed distance over the exact constant-jerk trajectory, sampled
     /// `samples` times per segment (m; `horizon` when nothing comes closer than `horizon`).
-    pub fn min_distance_dense(&self, traj: &Trajectory, samples: usize, horizon: f64) -> Result<f64, PlanError> {
+    pub fn min_distance_dense(
+        &self,
+        traj: &Trajectory,
+        samples: usize,
+        horizon: f64,
+    ) -> Result<f64, PlanError> {
         let n = traj.dof;
         let mut q = vec![0.0; n];
         let mut v = vec![0.0; n];

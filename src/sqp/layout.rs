@@ -117,9 +117,8 @@ impl Layout {
                 out.push((r + 1, self.v(t + 1, i), -dt / 3.0));
             }
         }
-        for t in 0..h {
+        for (t, g) in grad.iter().enumerate().take(h) {
             let r = self.row_collision() + t;
-            let g = &grad[t];
             for i in 0..n {
                 out.push((r, self.q(t, i), g[i]));
                 out.push((r, self.v(t, i), g[n + i]));
@@ -163,7 +162,11 @@ impl Layout {
                     let lo = limits.position_min[i].max(x - trust);
                     let hi = limits.position_max[i].min(x + trust);
                     // The trust region may lie outside the box when x_ref does: keep it nonempty.
-                    if lo <= hi { (lo, hi) } else { (limits.position_min[i], limits.position_max[i]) }
+                    if lo <= hi {
+                        (lo, hi)
+                    } else {
+                        (limits.position_min[i], limits.position_max[i])
+                    }
                 };
                 l[rb + self.q(t, i)] = lo;
                 u[rb + self.q(t, i)] = hi;
@@ -171,9 +174,9 @@ impl Layout {
                 let vmax = if end { 0.0 } else { limits.velocity[i] };
                 let amax = if end { 0.0 } else { limits.acceleration[i] };
                 // Velocities shape the path between knots (Hermite terms h·v), so the trust region
-                // bounds h·|v − ṽ| too.
+                // bounds h·|v − ṽ| too (`dt = 0`: positions only).
                 let (mut vlo, mut vhi) = (-vmax, vmax);
-                if !end && trust.is_finite() {
+                if !end && trust.is_finite() && dt > 0.0 {
                     let x = x_ref[self.v(t, i)];
                     let r = trust / dt;
                     let (a, b) = (vlo.max(x - r), vhi.min(x + r));
@@ -207,10 +210,10 @@ impl Layout {
                 }
             }
         }
-        for t in 0..h {
+        for (t, &r_t) in rhs.iter().enumerate().take(h) {
             let r = self.row_collision() + t;
             l[r] = -inf;
-            u[r] = rhs[t];
+            u[r] = r_t;
         }
     }
 
@@ -218,7 +221,10 @@ impl Layout {
     /// the paper's ½Σ‖j_t‖² scaled by a positive constant per `t_step`), 0 elsewhere.
     pub fn p_diagonal(&self, dt: f64) -> Vec<(usize, f64)> {
         let w = dt.powi(6);
-        (0..self.h).flat_map(|t| (0..self.n).map(move |i| (t, i))).map(|(t, i)| (self.j(t, i), w)).collect()
+        (0..self.h)
+            .flat_map(|t| (0..self.n).map(move |i| (t, i)))
+            .map(|(t, i)| (self.j(t, i), w))
+            .collect()
     }
 
     /// Builds the problem (pattern and values) and the map from triplet order to A's `nzval`.
@@ -233,12 +239,22 @@ impl Layout {
         scratch: &mut Vec<(usize, usize, f64)>,
     ) -> Result<(QpProblem, Vec<usize>, Vec<usize>), QpError> {
         let nv = self.num_vars();
-        let p_trip: Vec<(usize, usize, f64)> = self.p_diagonal(dt).into_iter().map(|(k, w)| (k, k, w)).collect();
+        let p_trip: Vec<(usize, usize, f64)> = self
+            .p_diagonal(dt)
+            .into_iter()
+            .map(|(k, w)| (k, k, w))
+            .collect();
         let p = CscMatrix::from_triplets(nv, nv, &p_trip)?;
-        let p_map = p_trip.iter().map(|&(r, c, _)| p.position(r, c).unwrap_or(usize::MAX)).collect();
+        let p_map = p_trip
+            .iter()
+            .map(|&(r, c, _)| p.position(r, c).unwrap_or(usize::MAX))
+            .collect();
         self.a_triplets(dt, grad, scratch);
         let a = CscMatrix::from_triplets(self.num_rows(), nv, scratch)?;
-        let a_map = scratch.iter().map(|&(r, c, _)| a.position(r, c).unwrap_or(usize::MAX)).collect();
+        let a_map = scratch
+            .iter()
+            .map(|&(r, c, _)| a.position(r, c).unwrap_or(usize::MAX))
+            .collect();
         let mut q = vec![0.0; nv];
         for t in 0..self.h {
             q[self.s(t)] = weight;

@@ -71,7 +71,10 @@ impl Linearization {
         self.costs.iter().map(|c| c.value).sum()
     }
     fn min_distance(&self) -> f64 {
-        self.costs.iter().map(|c| c.min_distance).fold(f64::INFINITY, f64::min)
+        self.costs
+            .iter()
+            .map(|c| c.min_distance)
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -94,13 +97,25 @@ pub struct Sqp<'a, R: ?Sized, E: ?Sized, Q> {
 
 fn jerk_cost(layout: &Layout, x: &[f64], dt: f64) -> f64 {
     let w = dt.powi(6);
-    (0..layout.h).flat_map(|t| (0..layout.n).map(move |i| (t, i))).map(|(t, i)| 0.5 * w * x[layout.j(t, i)].powi(2)).sum()
+    (0..layout.h)
+        .flat_map(|t| (0..layout.n).map(move |i| (t, i)))
+        .map(|(t, i)| 0.5 * w * x[layout.j(t, i)].powi(2))
+        .sum()
 }
 
 impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E, Q> {
     /// A solver for `problem`.
-    pub fn new(robot: &'a R, env: &'a E, backend: &'a mut Q, settings: &'a PlannerSettings, problem: &'a PlanningProblem) -> Self {
-        let layout = Layout { n: robot.dof(), h: settings.horizon };
+    pub fn new(
+        robot: &'a R,
+        env: &'a E,
+        backend: &'a mut Q,
+        settings: &'a PlannerSettings,
+        problem: &'a PlanningProblem,
+    ) -> Self {
+        let layout = Layout {
+            n: robot.dof(),
+            h: settings.horizon,
+        };
         let model = CollisionModel {
             robot,
             env,
@@ -174,12 +189,23 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
     /// The trajectory of the jerks in `x`, integrated exactly from the start state.
     fn unpack(&self, x: &[f64], dt: f64) -> Trajectory {
         let l = &self.layout;
-        let j = (0..l.h).flat_map(|t| (0..l.n).map(move |i| (t, i))).map(|(t, i)| x[l.j(t, i)]).collect();
+        let j = (0..l.h)
+            .flat_map(|t| (0..l.n).map(move |i| (t, i)))
+            .map(|(t, i)| x[l.j(t, i)])
+            .collect();
         let zeros = vec![0.0; l.n];
         Trajectory::from_jerk(self.problem.start(), &zeros, &zeros, j, dt)
     }
 
-    fn load_qp(&mut self, dt: f64, weight: f64, x_ref: &[f64], trust: f64, lin: &Linearization) -> Result<(), PlanError> {
+    fn load_qp(
+        &mut self,
+        dt: f64,
+        weight: f64,
+        x_ref: &[f64],
+        trust: f64,
+        trust_velocity: bool,
+        lin: &Linearization,
+    ) -> Result<(), PlanError> {
         let l = &self.layout;
         let grads: Vec<Vec<f64>> = lin.costs.iter().map(|c| c.grad.clone()).collect();
         // rhs_t = ∇D_t·x̃ − D̃_t over the segment's four blocks.
@@ -191,19 +217,34 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                 let n = l.n;
                 let mut s = -c.value;
                 for i in 0..n {
-                    s += c.grad[i] * x_ref[l.q(t, i)] + c.grad[n + i] * x_ref[l.v(t, i)] + c.grad[2 * n + i] * x_ref[l.q(t + 1, i)] + c.grad[3 * n + i] * x_ref[l.v(t + 1, i)];
+                    s += c.grad[i] * x_ref[l.q(t, i)]
+                        + c.grad[n + i] * x_ref[l.v(t, i)]
+                        + c.grad[2 * n + i] * x_ref[l.q(t + 1, i)]
+                        + c.grad[3 * n + i] * x_ref[l.v(t + 1, i)];
                 }
                 s
             })
             .collect();
         let (mut lo, mut hi) = (vec![0.0; l.num_rows()], vec![0.0; l.num_rows()]);
-        l.bounds(self.model.robot.limits(), self.problem.start(), self.problem.goal(), x_ref, trust, dt, &rhs, &mut lo, &mut hi);
+        l.bounds(
+            self.model.robot.limits(),
+            self.problem.start(),
+            self.problem.goal(),
+            x_ref,
+            trust,
+            if trust_velocity { dt } else { 0.0 },
+            &rhs,
+            &mut lo,
+            &mut hi,
+        );
         let mut q = vec![0.0; l.num_vars()];
         for t in 0..l.h {
             q[l.s(t)] = weight;
         }
         if !self.set_up {
-            let (qp, p_map, a_map) = l.build(dt, weight, &grads, lo, hi, &mut self.triplets).map_err(PlanError::qp)?;
+            let (qp, p_map, a_map) = l
+                .build(dt, weight, &grads, lo, hi, &mut self.triplets)
+                .map_err(PlanError::qp)?;
             self.a_values = qp.a().nzval.clone();
             self.p_values = qp.p().nzval.clone();
             self.a_map = a_map;
@@ -220,14 +261,26 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         for (k, (_, w)) in l.p_diagonal(dt).into_iter().enumerate() {
             self.p_values[self.p_map[k]] = w;
         }
-        let update = QpUpdate { p_values: Some(&self.p_values), q: Some(&q), a_values: Some(&self.a_values), l: Some(&lo), u: Some(&hi) };
+        let update = QpUpdate {
+            p_values: Some(&self.p_values),
+            q: Some(&q),
+            a_values: Some(&self.a_values),
+            l: Some(&lo),
+            u: Some(&hi),
+        };
         self.backend.update_values(&update).map_err(PlanError::qp)
     }
 
     /// Runs the SQP at segment duration `dt` from `init` (any knots; the endpoints are imposed).
     ///
     /// `stop_when_feasible`: return at the first collision-free iterate (the paper's early stop).
-    pub fn solve(&mut self, dt: f64, init: &Trajectory, deadline: Instant, stop_when_feasible: bool) -> Result<SqpOutcome, PlanError> {
+    pub fn solve(
+        &mut self,
+        dt: f64,
+        init: &Trajectory,
+        deadline: Instant,
+        stop_when_feasible: bool,
+    ) -> Result<SqpOutcome, PlanError> {
         let s = self.settings;
         let mut x = self.pack(init);
         let mut weight = s.collision_weight;
@@ -247,10 +300,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     }
                     iters += 1;
                     self.stats.iterations += 1;
-                    // Until an iterate satisfies the dynamics, leave positions free: the warm start
-                    // (e.g. a straight line at rest) need not be dynamically consistent.
-                    let tr = if have_dynamic_iterate { trust } else { f64::INFINITY };
-                    self.load_qp(dt, weight, &x, tr, &lin)?;
+                    // The warm start (e.g. a straight line at rest) need not satisfy the dynamics:
+                    // its velocities are not a trust-region centre until an iterate does.
+                    self.load_qp(dt, weight, &x, trust, have_dynamic_iterate, &lin)?;
                     let remaining = deadline.saturating_duration_since(Instant::now());
                     self.backend.set_time_limit(Some(remaining));
                     let out = self.backend.solve().map_err(PlanError::qp)?;
@@ -258,7 +310,19 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     self.stats.qp_time += out.solve_time.as_secs_f64();
                     match out.status {
                         QpStatus::Solved | QpStatus::SolvedInaccurate => {}
-                        QpStatus::PrimalInfeasible if !have_dynamic_iterate => return Ok(SqpOutcome::LimitsInfeasible),
+                        QpStatus::PrimalInfeasible if !have_dynamic_iterate => {
+                            // The knots of the warm start may be too far apart for the limits at this
+                            // duration: widen the trust region before declaring the limits infeasible.
+                            if trust.is_infinite() {
+                                return Ok(SqpOutcome::LimitsInfeasible);
+                            }
+                            trust = if trust > 10.0 {
+                                f64::INFINITY
+                            } else {
+                                trust * 10.0
+                            };
+                            continue;
+                        }
                         QpStatus::TimeLimit => return Ok(SqpOutcome::TimeLimit),
                         _ => {
                             // Numerical trouble: treat as a rejected step.
@@ -270,19 +334,28 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                         }
                     }
                     let x_new = out.x;
-                    let model_merit: f64 = jerk_cost(&self.layout, &x_new, dt) + weight * (0..self.layout.h).map(|t| x_new[self.layout.s(t)]).sum::<f64>();
+                    let model_merit: f64 = jerk_cost(&self.layout, &x_new, dt)
+                        + weight
+                            * (0..self.layout.h)
+                                .map(|t| x_new[self.layout.s(t)])
+                                .sum::<f64>();
                     let lin_new = self.linearize(&x_new, dt)?;
                     let true_merit = jerk_cost(&self.layout, &x_new, dt) + weight * lin_new.total();
                     let approx = merit - model_merit;
                     let exact = merit - true_merit;
                     tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), status = ?out.status, qp_iters = out.iterations, "sqp step");
                     let first = !have_dynamic_iterate;
-                    if first || (approx > 0.0 && exact / approx > s.accept_ratio) {
+                    if first || (approx > 0.0 && exact > 0.0) {
                         x = x_new;
                         lin = lin_new;
                         have_dynamic_iterate = true;
                         if !first {
-                            trust = (trust * s.trust_expand).min(1e3);
+                            // TrajOpt: expand on a good ratio; keep (but still move) on a poor one.
+                            if exact / approx > s.accept_ratio {
+                                trust = (trust * s.trust_expand).min(1e3);
+                            } else {
+                                trust *= s.trust_shrink.sqrt();
+                            }
                         }
                         let md = lin.min_distance();
                         if md >= -s.acceptance_tolerance {
@@ -296,13 +369,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                         } else if best_in_collision.as_ref().is_none_or(|(_, d)| md > *d) {
                             best_in_collision = Some((x.clone(), md));
                         }
-                        if !first && approx.abs() <= s.min_improve_fraction * merit.abs().max(1e-12) {
+                        if !first && approx.abs() <= s.min_improve_fraction * merit.abs().max(1e-12)
+                        {
                             break 'sqp; // converged
                         }
                         break; // relinearized: next SQP iteration
                     }
                     trust *= s.trust_shrink;
-                    if trust < s.min_trust_box || approx.abs() <= s.min_improve_fraction * merit.abs().max(1e-12) {
+                    if trust < s.min_trust_box
+                        || approx.abs() <= s.min_improve_fraction * merit.abs().max(1e-12)
+                    {
                         break 'sqp;
                     }
                     if iters >= s.max_sqp_iterations {
@@ -340,12 +416,19 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             .iter()
             .zip(self.problem.goal())
             .map(|(a, b)| (a - b).abs())
-            .chain(traj.v_at(h).iter().chain(traj.a_at(h)).map(|x| x.abs() * traj.t_step))
+            .chain(
+                traj.v_at(h)
+                    .iter()
+                    .chain(traj.a_at(h))
+                    .map(|x| x.abs() * traj.t_step),
+            )
             .fold(0.0, f64::max);
         if end_err > 1e-6 {
             return Ok(false);
         }
-        let d = self.model.min_distance_dense(traj, self.settings.verify_samples_per_segment, 1.0)?;
+        let d =
+            self.model
+                .min_distance_dense(traj, self.settings.verify_samples_per_segment, 1.0)?;
         Ok(d >= -self.settings.acceptance_tolerance)
     }
 }

@@ -121,7 +121,12 @@ impl Default for PlannerSettings {
 impl PlannerSettings {
     /// Checks every field's range; the error names the field.
     pub fn validate(&self) -> Result<(), PlanError> {
-        let bad = |field: &str, msg: &str| Err(PlanError::Invalid { what: format!("settings.{field}"), message: msg.into() });
+        let bad = |field: &str, msg: &str| {
+            Err(PlanError::Invalid {
+                what: format!("settings.{field}"),
+                message: msg.into(),
+            })
+        };
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
         if self.horizon < 2 {
@@ -130,12 +135,25 @@ impl PlannerSettings {
         if self.samples_per_segment == 0 || self.verify_samples_per_segment == 0 {
             return bad("samples_per_segment", "must be at least 1");
         }
-        for (f, x) in [("inflation", self.inflation), ("acceptance_tolerance", self.acceptance_tolerance), ("activation_distance", self.activation_distance), ("speed_floor", self.speed_floor)] {
+        for (f, x) in [
+            ("inflation", self.inflation),
+            ("acceptance_tolerance", self.acceptance_tolerance),
+            ("activation_distance", self.activation_distance),
+            ("speed_floor", self.speed_floor),
+        ] {
             if !nonneg(x) {
                 return bad(f, "must be finite and >= 0");
             }
         }
-        for (f, x) in [("collision_weight", self.collision_weight), ("trust_box", self.trust_box), ("min_trust_box", self.min_trust_box), ("fd_step", self.fd_step), ("max_t_step", self.max_t_step), ("time_tolerance", self.time_tolerance), ("time_limit", self.time_limit)] {
+        for (f, x) in [
+            ("collision_weight", self.collision_weight),
+            ("trust_box", self.trust_box),
+            ("min_trust_box", self.min_trust_box),
+            ("fd_step", self.fd_step),
+            ("max_t_step", self.max_t_step),
+            ("time_tolerance", self.time_tolerance),
+            ("time_limit", self.time_limit),
+        ] {
             if !pos(x) {
                 return bad(f, "must be finite and > 0");
             }

@@ -52,7 +52,10 @@ impl WarmStarter for LinearWarmStart {
     }
     fn warm_start(&self, r: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError> {
         if !(self.t_step.is_finite() && self.t_step > 0.0) {
-            return Err(PlanError::Invalid { what: "warm start t_step".into(), message: format!("{} s; give a positive duration", self.t_step) });
+            return Err(PlanError::Invalid {
+                what: "warm start t_step".into(),
+                message: format!("{} s; give a positive duration", self.t_step),
+            });
         }
         let n = r.start.len();
         let h = r.horizon;
@@ -61,7 +64,14 @@ impl WarmStarter for LinearWarmStart {
             let s = t as f64 / h as f64;
             q.extend(r.start.iter().zip(r.goal).map(|(a, b)| a + s * (b - a)));
         }
-        let trajectory = Trajectory { dof: n, t_step: self.t_step, q, v: vec![0.0; (h + 1) * n], a: vec![0.0; (h + 1) * n], j: vec![0.0; h * n] };
+        let trajectory = Trajectory {
+            dof: n,
+            t_step: self.t_step,
+            q,
+            v: vec![0.0; (h + 1) * n],
+            a: vec![0.0; (h + 1) * n],
+            j: vec![0.0; h * n],
+        };
         Ok(WarmStart { trajectory })
     }
 }

@@ -1,0 +1,196 @@
+//! `bomp plan --scene FILE`: plan the scene's pick and write the trajectory file.
+
+use std::path::PathBuf;
+
+use bomp_solvers::QpBackend;
+
+use super::{write_atomic, WorkcellArg};
+use crate::scene::{prepare_pick, Pick, PickSettings, Scene};
+use crate::trajectory_file::{trajectory_json, TrajectoryFileInput};
+use crate::{
+    BompError, JacobianMode, LoadedWorkcell, PlanReport, PlanStatus, Planner, PlannerSettings,
+    PlanningProblem, SearchMode, Workcell,
+};
+
+/// The QP backend to plan with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendArg {
+    /// Clarabel (interior point, pure Rust; the default).
+    Clarabel,
+    /// OSQP (ADMM, warm-started; needs the `osqp` cargo feature).
+    Osqp,
+}
+
+/// Arguments of `bomp plan`.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// Scene file (`bomp.scene.v1`).
+    #[arg(long, value_name = "FILE")]
+    pub scene: PathBuf,
+    /// Where to write the trajectory (`bomp.trajectory.v1`); default: only the summary.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// QP backend.
+    #[arg(long, value_enum, default_value_t = BackendArg::Clarabel)]
+    pub backend: BackendArg,
+    /// Time search: stop at the first feasible duration, or bisect to the optimum.
+    #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]
+    pub mode: ModeArg,
+    /// Collision Jacobians.
+    #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
+    pub jacobians: JacobianArg,
+    /// Also write controller-rate samples at this period, s (e.g. 0.008).
+    #[arg(long, value_name = "SECONDS")]
+    pub sample_period: Option<f64>,
+    #[command(flatten)]
+    workcell: WorkcellArg,
+}
+
+/// `--mode`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModeArg {
+    /// The paper's BOMP: first collision-free duration, retimed to the limits.
+    FirstFeasible,
+    /// BOMP-cold: bisect on the duration to 1 ms.
+    Optimal,
+}
+
+/// `--jacobians`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum JacobianArg {
+    /// Chain rule through the clearance direction.
+    Analytic,
+    /// Central finite differences (the paper's method).
+    FiniteDifference,
+}
+
+fn plan_with<Q: QpBackend>(
+    cell: &LoadedWorkcell,
+    pick: &Pick,
+    problem: &PlanningProblem,
+    settings: PlannerSettings,
+    backend: Q,
+) -> Result<PlanReport, BompError> {
+    let mut planner =
+        Planner::new(cell.robot.clone(), pick.env.clone(), backend).with_settings(settings);
+    planner
+        .plan(problem)
+        .map_err(|e| BompError::invalid("plan", e.to_string()))
+}
+
+pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
+    let w = |out: &mut dyn std::io::Write, s: String| {
+        writeln!(out, "{s}").map_err(|source| BompError::Io {
+            action: "write",
+            path: "<stdout>".into(),
+            source,
+        })
+    };
+    if let Some(p) = args.sample_period {
+        if !(p.is_finite() && p > 0.0) {
+            return Err(BompError::invalid(
+                "--sample-period",
+                format!("{p}; give a positive period in seconds"),
+            ));
+        }
+    }
+    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let scene = Scene::from_file(&args.scene)?;
+    let settings = PlannerSettings {
+        mode: match args.mode {
+            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
+            ModeArg::Optimal => SearchMode::Optimal,
+        },
+        jacobians: match args.jacobians {
+            JacobianArg::Analytic => JacobianMode::Analytic,
+            JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,
+        },
+        ..PlannerSettings::default()
+    };
+    let pick_settings = PickSettings {
+        inflation: settings.inflation,
+        tolerance: settings.acceptance_tolerance,
+        ..PickSettings::default()
+    };
+    let pick = prepare_pick(&scene, &cell, &pick_settings)?.map_err(|f| BompError::NoPick {
+        message: f.to_string(),
+    })?;
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )
+    .map_err(|e| BompError::invalid("problem", e.to_string()))?
+    .with_grasp(pick.grasp.clone());
+    let report = match args.backend {
+        BackendArg::Clarabel => plan_with(
+            &cell,
+            &pick,
+            &problem,
+            settings.clone(),
+            bomp_solvers::ClarabelBackend::new(Default::default()),
+        )?,
+        #[cfg(feature = "osqp")]
+        BackendArg::Osqp => plan_with(
+            &cell,
+            &pick,
+            &problem,
+            settings.clone(),
+            bomp_solvers::OsqpBackend::new(Default::default()),
+        )?,
+        #[cfg(not(feature = "osqp"))]
+        BackendArg::Osqp => {
+            return Err(BompError::invalid(
+                "--backend",
+                "this build has no OSQP backend; rebuild with `--features osqp` (needs cmake)",
+            ))
+        }
+    };
+    let m = &report.metrics;
+    w(out, format!("status     {}", report.status.as_str()))?;
+    if let Some(t) = &report.trajectory {
+        w(
+            out,
+            format!(
+                "duration   {:.3} s ({} x {:.1} ms)",
+                t.duration(),
+                t.horizon(),
+                t.t_step * 1e3
+            ),
+        )?;
+    }
+    if let Some(c) = m.min_clearance {
+        w(out, format!("clearance  {c:.4} m"))?;
+    }
+    w(
+        out,
+        format!(
+            "compute    {:.3} s ({} QP solves, {:.3} s in QP, {:.3} s in collisions)",
+            m.compute_s, m.qp_solves, m.qp_s, m.collision_s
+        ),
+    )?;
+    if let (Some(path), Some(t)) = (&args.out, &report.trajectory) {
+        let input = TrajectoryFileInput {
+            robot: &cell.robot,
+            capsules: problem.capsules(),
+            inflation: settings.inflation,
+            grasp: problem.grasp(),
+            metrics: &report.metrics,
+            sample_period: args.sample_period,
+        };
+        let doc = trajectory_json(t, &input);
+        write_atomic(
+            path,
+            &serde_json::to_string_pretty(&doc)
+                .map_err(|e| BompError::invalid("trajectory", e.to_string()))?,
+        )?;
+        w(out, format!("wrote      {}", path.display()))?;
+    }
+    if report.status != PlanStatus::Solved {
+        return Err(BompError::NotSolved {
+            status: report.status.as_str(),
+        });
+    }
+    Ok(())
+}
