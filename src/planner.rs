@@ -9,8 +9,15 @@ use serde::Serialize;
 
 use crate::sqp::{PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
 use crate::timeopt::t_step_lower_bound;
-use crate::warmstart::{LinearWarmStart, WarmStartRequest, WarmStarter};
+use crate::warmstart::{LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter};
 use crate::{PlanError, PlanningProblem, Trajectory};
+
+/// Clarabel settings for the planner's QPs: the library defaults except `max_iter = 50`. The
+/// planner's QPs converge in 20–35 interior-point iterations; more means a (nearly) infeasible
+/// duration, which should fail fast rather than run to Clarabel's 200.
+pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
+    bomp_solvers::ClarabelSettings { max_iter: 50, ..Default::default() }
+}
 
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -183,6 +190,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             goal: problem.goal(),
             horizon: settings.horizon,
             limits: self.robot.limits(),
+            robot: &self.robot,
         };
         let warm = self.warm_starter.warm_start(&req)?;
         let init = warm.trajectory;
@@ -213,6 +221,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 message: "contains a non-finite value".into(),
             });
         }
+        let fallback = if settings.fallback_warm_start {
+            Some(LiftWarmStart { t_step: init.t_step, ..LiftWarmStart::default() }.warm_start(&req)?.trajectory)
+        } else {
+            None
+        };
         let observer = &mut self.observer;
         let mut sqp = Sqp::new(
             &self.robot,
@@ -276,37 +289,35 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         };
         // 1. The first feasible duration, growing from the warm start's.
         let first = loop {
-            let outcome = sqp.solve(t, &seed.retimed(t / seed.t_step), deadline, true)?;
-            match outcome {
-                SqpOutcome::Feasible(traj) => {
-                    notify(t, true, &mut metrics);
-                    break traj;
-                }
-                SqpOutcome::TimeLimit => {
-                    return Ok(finish(
-                        PlanStatus::TimeLimit,
-                        None,
-                        sqp.stats,
-                        metrics,
-                        None,
-                    ));
-                }
-                SqpOutcome::LimitsInfeasible => notify(t, false, &mut metrics),
-                SqpOutcome::InCollision { last, .. } => {
-                    notify(t, false, &mut metrics);
-                    any_dynamic = true;
-                    if let Some(l) = last {
-                        seed = l;
+            let mut found = None;
+            let mut tried_dynamic = false;
+            let seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone())).chain(fallback.iter().map(|f| (1, f.clone()))).collect();
+            for (which, s) in seeds {
+                match sqp.solve(t, &s.retimed(t / s.t_step), deadline, true)? {
+                    SqpOutcome::Feasible(traj) => {
+                        found = Some(traj);
+                        break;
+                    }
+                    SqpOutcome::TimeLimit => {
+                        return Ok(finish(PlanStatus::TimeLimit, None, sqp.stats, metrics, None));
+                    }
+                    SqpOutcome::LimitsInfeasible => {}
+                    SqpOutcome::InCollision { last, .. } => {
+                        tried_dynamic = true;
+                        if let (0, Some(l)) = (which, last) {
+                            seed = l;
+                        }
                     }
                 }
             }
+            notify(t, found.is_some(), &mut metrics);
+            if let Some(traj) = found {
+                break traj;
+            }
+            any_dynamic |= tried_dynamic;
             infeasible_below = infeasible_below.max(t);
             if t >= settings.max_t_step {
-                let status = if any_dynamic {
-                    PlanStatus::Infeasible
-                } else {
-                    PlanStatus::LimitsInfeasible
-                };
+                let status = if any_dynamic { PlanStatus::Infeasible } else { PlanStatus::LimitsInfeasible };
                 return Ok(finish(status, None, sqp.stats, metrics, None));
             }
             t = (t * 1.5).min(settings.max_t_step);

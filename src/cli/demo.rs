@@ -62,7 +62,7 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     let mut planner = Planner::new(
         cell.robot.clone(),
         pick.env,
-        bomp_solvers::ClarabelBackend::new(Default::default()),
+        bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
     );
     let report = planner
         .plan(&problem)

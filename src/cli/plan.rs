@@ -129,7 +129,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &pick,
             &problem,
             settings.clone(),
-            bomp_solvers::ClarabelBackend::new(Default::default()),
+            bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
         )?,
         #[cfg(feature = "osqp")]
         BackendArg::Osqp => plan_with(

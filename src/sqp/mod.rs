@@ -215,6 +215,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             .enumerate()
             .map(|(t, c)| {
                 let n = l.n;
+                if c.value == 0.0 && c.grad.iter().all(|g| *g == 0.0) {
+                    // An inactive segment: keep its row strictly satisfied (−s ≤ 1) rather than
+                    // duplicating the active bound s ≥ 0, which is degenerate for both solvers.
+                    return 1.0;
+                }
                 let mut s = -c.value;
                 for i in 0..n {
                     s += c.grad[i] * x_ref[l.q(t, i)]
@@ -308,9 +313,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     let out = self.backend.solve().map_err(PlanError::qp)?;
                     self.stats.qp_solves += 1;
                     self.stats.qp_time += out.solve_time.as_secs_f64();
+                    if !out.status.is_solved() {
+                        tracing::debug!(dt, trust, status = ?out.status, qp_iters = out.iterations, secs = out.solve_time.as_secs_f64(), "qp not solved");
+                    }
                     match out.status {
                         QpStatus::Solved | QpStatus::SolvedInaccurate => {}
-                        QpStatus::PrimalInfeasible if !have_dynamic_iterate => {
+                        QpStatus::PrimalInfeasible | QpStatus::MaxIterations | QpStatus::NumericalError | QpStatus::DualInfeasible if !have_dynamic_iterate => {
                             // The knots of the warm start may be too far apart for the limits at this
                             // duration: widen the trust region before declaring the limits infeasible.
                             if trust.is_infinite() {

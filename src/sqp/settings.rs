@@ -77,6 +77,10 @@ pub struct PlannerSettings {
     /// Retime each collision-free solution to saturate the limits (keeps the path; default: true;
     /// false gives the paper's fixed-duration BOMP-t160ms ablation).
     pub retime: bool,
+    /// When the warm start fails at a duration, also try a [`LiftWarmStart`](crate::warmstart::LiftWarmStart)
+    /// seed (tip straight up, then to the goal) before growing the duration (default: true;
+    /// false gives the paper's pure linear cold start).
+    pub fallback_warm_start: bool,
     /// Largest segment duration the search tries when the warm start's fails, s (default: 0.4).
     pub max_t_step: f64,
     /// Bisection stops when the bracket is narrower than this, s (default: 0.001).
@@ -110,6 +114,7 @@ impl Default for PlannerSettings {
             fd_step: 1e-6,
             mode: SearchMode::FirstFeasible,
             retime: true,
+            fallback_warm_start: true,
             max_t_step: 0.4,
             time_tolerance: 0.001,
             time_limit: 30.0,

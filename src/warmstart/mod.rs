@@ -1,11 +1,12 @@
 //! Warm starts: the initial trajectory and segment duration the SQP starts from.
 
-use bomp_robots::JointLimits;
+use bomp_robots::{JointLimits, Robot};
+use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 use crate::{PlanError, Trajectory};
 
 /// What a warm starter is told about the problem.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct WarmStartRequest<'a> {
     /// Start configuration, rad.
     pub start: &'a [f64],
@@ -15,6 +16,8 @@ pub struct WarmStartRequest<'a> {
     pub horizon: usize,
     /// Joint limits.
     pub limits: &'a JointLimits,
+    /// The robot (for warm starters that need kinematics).
+    pub robot: &'a dyn Robot,
 }
 
 /// An initial guess: knots (need not satisfy the dynamics) and a segment duration.
@@ -72,6 +75,92 @@ impl WarmStarter for LinearWarmStart {
             a: vec![0.0; (h + 1) * n],
             j: vec![0.0; h * n],
         };
+        Ok(WarmStart { trajectory })
+    }
+}
+
+/// "Lift, then go": the first `lift_fraction` of the knots raise the tip straight up by `lift`
+/// metres (resolved-rate steps with the tip's point Jacobian, damped least squares), the rest
+/// interpolate linearly in joint space to the goal. A cheap heuristic seed that starts the SQP
+/// out of the bin instead of through its walls; works for any [`Robot`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LiftWarmStart {
+    /// Segment duration to try first, s (default: 0.160).
+    pub t_step: f64,
+    /// Height to raise the tip by, m (default: 0.35).
+    pub lift: f64,
+    /// Fraction of the segments spent lifting (default: 0.3).
+    pub lift_fraction: f64,
+}
+
+impl Default for LiftWarmStart {
+    fn default() -> Self {
+        Self { t_step: 0.160, lift: 0.35, lift_fraction: 0.3 }
+    }
+}
+
+impl LiftWarmStart {
+    /// The configuration after raising the tip link of `robot` by `dz` from `q0` without turning
+    /// it (two points of the tip frame, 0.3 m apart along its z axis, both move straight up;
+    /// damped least squares on their stacked point Jacobians), clamped to the limits.
+    fn lifted(&self, robot: &dyn Robot, limits: &JointLimits, q0: &[f64], dz: f64) -> Result<Vec<f64>, PlanError> {
+        let n = q0.len();
+        let mut q = q0.to_vec();
+        let tip = robot.tip_link();
+        let (mut ja, mut jb) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
+        let err = |e: bomp_robots::RobotError| PlanError::Invalid { what: "warm start".into(), message: e.to_string() };
+        let points = |q: &[f64]| -> Result<(Point3<f64>, Point3<f64>), PlanError> {
+            let pose = robot.tip_pose(q).map_err(err)?;
+            Ok((pose * Point3::origin(), pose * Point3::new(0.0, 0.0, 0.3)))
+        };
+        let (a0, b0) = points(q0)?;
+        let up = Vector3::z() * dz;
+        let (ta, tb) = (a0 + up, b0 + up);
+        for _ in 0..100 {
+            let (a, b) = points(&q)?;
+            let e = DVector::from_iterator(6, (ta - a).iter().chain((tb - b).iter()).copied());
+            if e.norm() < 1e-5 {
+                break;
+            }
+            let e = if e.norm() > 0.02 { &e * (0.02 / e.norm()) } else { e };
+            robot.point_jacobian(&q, tip, &a, &mut ja).map_err(err)?;
+            robot.point_jacobian(&q, tip, &b, &mut jb).map_err(err)?;
+            let j = DMatrix::from_fn(6, n, |r, c| if r < 3 { ja[c][r] } else { jb[c][r - 3] });
+            let jjt = &j * j.transpose() + DMatrix::identity(6, 6) * 1e-4;
+            let Some(chol) = jjt.cholesky() else { break };
+            let dq = j.transpose() * chol.solve(&e);
+            for i in 0..n {
+                q[i] = (q[i] + dq[i]).clamp(limits.position_min[i], limits.position_max[i]);
+            }
+        }
+        Ok(q)
+    }
+}
+
+impl WarmStarter for LiftWarmStart {
+    fn name(&self) -> &str {
+        "lift"
+    }
+    fn warm_start(&self, r: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError> {
+        if !(self.t_step.is_finite() && self.t_step > 0.0 && self.lift.is_finite() && self.lift_fraction > 0.0 && self.lift_fraction < 1.0) {
+            return Err(PlanError::Invalid { what: "warm start".into(), message: "t_step and lift must be positive, lift_fraction in (0, 1)".into() });
+        }
+        let n = r.start.len();
+        let h = r.horizon;
+        let k = ((h as f64 * self.lift_fraction).round() as usize).clamp(1, h - 1);
+        let mut q = Vec::with_capacity((h + 1) * n);
+        let mut prev = r.start.to_vec();
+        q.extend_from_slice(&prev);
+        for _ in 1..=k {
+            prev = self.lifted(r.robot, r.limits, &prev, self.lift / k as f64)?;
+            q.extend_from_slice(&prev);
+        }
+        let top = prev;
+        for t in k + 1..=h {
+            let s = (t - k) as f64 / (h - k) as f64;
+            q.extend(top.iter().zip(r.goal).map(|(a, b)| a + s * (b - a)));
+        }
+        let trajectory = Trajectory { dof: n, t_step: self.t_step, q, v: vec![0.0; (h + 1) * n], a: vec![0.0; (h + 1) * n], j: vec![0.0; h * n] };
         Ok(WarmStart { trajectory })
     }
 }
