@@ -44,7 +44,9 @@ mod workcell;
 
 pub use error::BompError;
 pub use plan_error::PlanError;
-pub use planner::{planner_clarabel_settings, PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial};
+pub use planner::{
+    planner_clarabel_settings, PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial,
+};
 pub use problem::{GraspRecord, PlanningProblem};
 pub use sqp::{JacobianMode, PlannerSettings, SearchMode};
 pub use trajectory::{LimitUsage, State, Trajectory};

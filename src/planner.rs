@@ -16,7 +16,10 @@ use crate::{PlanError, PlanningProblem, Trajectory};
 /// planner's QPs converge in 20–35 interior-point iterations; more means a (nearly) infeasible
 /// duration, which should fail fast rather than run to Clarabel's 200.
 pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
-    bomp_solvers::ClarabelSettings { max_iter: 50, ..Default::default() }
+    bomp_solvers::ClarabelSettings {
+        max_iter: 50,
+        ..Default::default()
+    }
 }
 
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.
@@ -222,7 +225,14 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             });
         }
         let fallback = if settings.fallback_warm_start {
-            Some(LiftWarmStart { t_step: init.t_step, ..LiftWarmStart::default() }.warm_start(&req)?.trajectory)
+            Some(
+                LiftWarmStart {
+                    t_step: init.t_step,
+                    ..LiftWarmStart::default()
+                }
+                .warm_start(&req)?
+                .trajectory,
+            )
         } else {
             None
         };
@@ -291,7 +301,9 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let first = loop {
             let mut found = None;
             let mut tried_dynamic = false;
-            let seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone())).chain(fallback.iter().map(|f| (1, f.clone()))).collect();
+            let seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone()))
+                .chain(fallback.iter().map(|f| (1, f.clone())))
+                .collect();
             for (which, s) in seeds {
                 match sqp.solve(t, &s.retimed(t / s.t_step), deadline, true)? {
                     SqpOutcome::Feasible(traj) => {
@@ -299,7 +311,13 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                         break;
                     }
                     SqpOutcome::TimeLimit => {
-                        return Ok(finish(PlanStatus::TimeLimit, None, sqp.stats, metrics, None));
+                        return Ok(finish(
+                            PlanStatus::TimeLimit,
+                            None,
+                            sqp.stats,
+                            metrics,
+                            None,
+                        ));
                     }
                     SqpOutcome::LimitsInfeasible => {}
                     SqpOutcome::InCollision { last, .. } => {
@@ -317,7 +335,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             any_dynamic |= tried_dynamic;
             infeasible_below = infeasible_below.max(t);
             if t >= settings.max_t_step {
-                let status = if any_dynamic { PlanStatus::Infeasible } else { PlanStatus::LimitsInfeasible };
+                let status = if any_dynamic {
+                    PlanStatus::Infeasible
+                } else {
+                    PlanStatus::LimitsInfeasible
+                };
                 return Ok(finish(status, None, sqp.stats, metrics, None));
             }
             t = (t * 1.5).min(settings.max_t_step);

@@ -42,6 +42,27 @@ fn hermite(s: f64) -> ([f64; 4], [f64; 4]) {
     )
 }
 
+/// ∂distance/∂(rigid translation of the query capsule) for one clearance.
+///
+/// For a plain distance this is the clearance's unit direction. Under the move-up rule the
+/// distance is `−δ` with `δ = z_top + s − p.z`, `s = √(R² − h²)` at the axis point `p` that needs the
+/// largest lift (`h` its horizontal distance to the column axis through `c`); its gradient is
+/// `((p − c)_xy / s, 1)`: lifting clears it at rate 1 and moving away from the column axis helps
+/// too. `s = p.z − z_top − distance` is recovered from the clearance itself (the column top is
+/// `env_point`), so no column radius is needed; it is floored at 1 cm where the point grazes the
+/// column's rim.
+pub fn distance_gradient(cl: &bomp_environments::Clearance) -> Vector3<f64> {
+    if !cl.move_up {
+        return cl.direction;
+    }
+    let s = (cl.point.z - cl.env_point.z - cl.distance).max(0.01);
+    Vector3::new(
+        (cl.point.x - cl.env_point.x) / s,
+        (cl.point.y - cl.env_point.y) / s,
+        1.0,
+    )
+}
+
 /// The end states of one segment.
 #[derive(Clone, Copy, Debug)]
 pub struct SegmentEnds<'a> {
@@ -182,9 +203,10 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                 }
                 value += w * viol;
                 if let Some(g) = grad.as_deref_mut() {
+                    let dir = distance_gradient(&cl);
                     for i in 0..n {
-                        // ∂d/∂q_i = directionᵀ J_i; the cost is −w·d.
-                        let dq = -w * cl.direction.dot(&jac[i]);
+                        // ∂d/∂q_i = ∇_p dᵀ J_i; the cost is −w·d.
+                        let dq = -w * dir.dot(&jac[i]);
                         g[i] += b[0] * dq;
                         g[n + i] += b[1] * dt * dq;
                         g[2 * n + i] += b[2] * dq;

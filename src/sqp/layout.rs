@@ -207,7 +207,8 @@ impl Layout {
                 // A joint with a range of 4π or more (the UR5's ±2π) cannot leave it inside a
                 // segment of a bin-picking motion; its rows stay in the pattern but unbounded
                 // (backends drop them), and the dense verification still checks the range.
-                let wide = limits.position_max[i] - limits.position_min[i] >= 4.0 * std::f64::consts::PI - 1e-9;
+                let wide = limits.position_max[i] - limits.position_min[i]
+                    >= 4.0 * std::f64::consts::PI - 1e-9;
                 for rr in [r, r + 1] {
                     l[rr] = if wide { -inf } else { limits.position_min[i] };
                     u[rr] = if wide { inf } else { limits.position_max[i] };

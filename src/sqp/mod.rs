@@ -5,7 +5,7 @@ mod collision;
 mod layout;
 mod settings;
 
-pub use collision::{CollisionModel, SegmentCost, SegmentEnds};
+pub use collision::{distance_gradient, CollisionModel, SegmentCost, SegmentEnds};
 pub use layout::Layout;
 pub use settings::{JacobianMode, PlannerSettings, SearchMode};
 
@@ -318,7 +318,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     }
                     match out.status {
                         QpStatus::Solved | QpStatus::SolvedInaccurate => {}
-                        QpStatus::PrimalInfeasible | QpStatus::MaxIterations | QpStatus::NumericalError | QpStatus::DualInfeasible if !have_dynamic_iterate => {
+                        QpStatus::PrimalInfeasible
+                        | QpStatus::MaxIterations
+                        | QpStatus::NumericalError
+                        | QpStatus::DualInfeasible
+                            if !have_dynamic_iterate =>
+                        {
                             // The knots of the warm start may be too far apart for the limits at this
                             // duration: widen the trust region before declaring the limits infeasible.
                             if trust.is_infinite() {

@@ -95,7 +95,11 @@ pub struct LiftWarmStart {
 
 impl Default for LiftWarmStart {
     fn default() -> Self {
-        Self { t_step: 0.160, lift: 0.35, lift_fraction: 0.3 }
+        Self {
+            t_step: 0.160,
+            lift: 0.35,
+            lift_fraction: 0.3,
+        }
     }
 }
 
@@ -103,12 +107,21 @@ impl LiftWarmStart {
     /// The configuration after raising the tip link of `robot` by `dz` from `q0` without turning
     /// it (two points of the tip frame, 0.3 m apart along its z axis, both move straight up;
     /// damped least squares on their stacked point Jacobians), clamped to the limits.
-    fn lifted(&self, robot: &dyn Robot, limits: &JointLimits, q0: &[f64], dz: f64) -> Result<Vec<f64>, PlanError> {
+    fn lifted(
+        &self,
+        robot: &dyn Robot,
+        limits: &JointLimits,
+        q0: &[f64],
+        dz: f64,
+    ) -> Result<Vec<f64>, PlanError> {
         let n = q0.len();
         let mut q = q0.to_vec();
         let tip = robot.tip_link();
         let (mut ja, mut jb) = (vec![Vector3::zeros(); n], vec![Vector3::zeros(); n]);
-        let err = |e: bomp_robots::RobotError| PlanError::Invalid { what: "warm start".into(), message: e.to_string() };
+        let err = |e: bomp_robots::RobotError| PlanError::Invalid {
+            what: "warm start".into(),
+            message: e.to_string(),
+        };
         let points = |q: &[f64]| -> Result<(Point3<f64>, Point3<f64>), PlanError> {
             let pose = robot.tip_pose(q).map_err(err)?;
             Ok((pose * Point3::origin(), pose * Point3::new(0.0, 0.0, 0.3)))
@@ -122,7 +135,11 @@ impl LiftWarmStart {
             if e.norm() < 1e-5 {
                 break;
             }
-            let e = if e.norm() > 0.02 { &e * (0.02 / e.norm()) } else { e };
+            let e = if e.norm() > 0.02 {
+                &e * (0.02 / e.norm())
+            } else {
+                e
+            };
             robot.point_jacobian(&q, tip, &a, &mut ja).map_err(err)?;
             robot.point_jacobian(&q, tip, &b, &mut jb).map_err(err)?;
             let j = DMatrix::from_fn(6, n, |r, c| if r < 3 { ja[c][r] } else { jb[c][r - 3] });
@@ -142,8 +159,16 @@ impl WarmStarter for LiftWarmStart {
         "lift"
     }
     fn warm_start(&self, r: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError> {
-        if !(self.t_step.is_finite() && self.t_step > 0.0 && self.lift.is_finite() && self.lift_fraction > 0.0 && self.lift_fraction < 1.0) {
-            return Err(PlanError::Invalid { what: "warm start".into(), message: "t_step and lift must be positive, lift_fraction in (0, 1)".into() });
+        if !(self.t_step.is_finite()
+            && self.t_step > 0.0
+            && self.lift.is_finite()
+            && self.lift_fraction > 0.0
+            && self.lift_fraction < 1.0)
+        {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: "t_step and lift must be positive, lift_fraction in (0, 1)".into(),
+            });
         }
         let n = r.start.len();
         let h = r.horizon;
@@ -160,7 +185,14 @@ impl WarmStarter for LiftWarmStart {
             let s = (t - k) as f64 / (h - k) as f64;
             q.extend(top.iter().zip(r.goal).map(|(a, b)| a + s * (b - a)));
         }
-        let trajectory = Trajectory { dof: n, t_step: self.t_step, q, v: vec![0.0; (h + 1) * n], a: vec![0.0; (h + 1) * n], j: vec![0.0; h * n] };
+        let trajectory = Trajectory {
+            dof: n,
+            t_step: self.t_step,
+            q,
+            v: vec![0.0; (h + 1) * n],
+            a: vec![0.0; (h + 1) * n],
+            j: vec![0.0; h * n],
+        };
         Ok(WarmStart { trajectory })
     }
 }

@@ -1,0 +1,496 @@
+//! The planner: properties in free space, fixture bins, every status, determinism, Jacobians.
+
+use bomp::scene::{prepare_pick, PickSettings, Scene};
+use bomp::sqp::{CollisionModel, SegmentEnds};
+use bomp::timeopt::t_step_lower_bound;
+use bomp::{
+    planner_clarabel_settings, JacobianMode, PlanStatus, Planner, PlannerSettings, PlanningProblem,
+    SearchMode, Workcell,
+};
+use bomp_environments::{Bin, BoxObject, Capsule, Clearance, CollisionEnv};
+use bomp_robots::{JointLimits, Robot, Tool, Ur5};
+use bomp_solvers::{ClarabelBackend, QpBackend};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+
+fn runner(cases: u32) -> TestRunner {
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &[5; 32]))
+}
+
+/// No obstacles at all.
+struct FreeSpace;
+impl CollisionEnv for FreeSpace {
+    fn clearance(&self, _: &Capsule, _: f64) -> Option<Clearance> {
+        None
+    }
+    fn name(&self) -> &str {
+        "free space"
+    }
+}
+
+fn clarabel() -> ClarabelBackend {
+    ClarabelBackend::new(planner_clarabel_settings())
+}
+
+#[test]
+fn solved_free_space_plans_respect_dynamics_limits_and_time_bounds() {
+    let strategy = (
+        proptest::collection::vec(-2.5f64..2.5, 6),
+        proptest::collection::vec(-2.5f64..2.5, 6),
+        1.0f64..3.2,
+        4.0f64..15.0,
+        50.0f64..600.0,
+    );
+    let solved = std::cell::Cell::new(0);
+    runner(24)
+        .run(&strategy, |(start, goal, v, a, j)| {
+            let mut limits = JointLimits::ur5();
+            limits.velocity = vec![v; 6];
+            limits.acceleration = vec![a; 6];
+            limits.jerk = vec![j; 6];
+            let robot = Ur5::with_limits(limits.clone()).unwrap();
+            let problem = PlanningProblem::new(
+                &robot,
+                start.clone(),
+                goal.clone(),
+                Tool::default().capsules(),
+            )
+            .unwrap();
+            let settings = PlannerSettings {
+                mode: SearchMode::Optimal,
+                time_tolerance: 0.005,
+                ..PlannerSettings::default()
+            };
+            let mut planner = Planner::new(robot, FreeSpace, clarabel()).with_settings(settings);
+            let report = planner.plan(&problem).unwrap();
+            prop_assert!(
+                matches!(
+                    report.status,
+                    PlanStatus::Solved | PlanStatus::LimitsInfeasible
+                ),
+                "{:?}",
+                report.status
+            );
+            if let Some(t) = report.trajectory {
+                solved.set(solved.get() + 1);
+                prop_assert!(t.dynamics_residual() < 1e-9);
+                prop_assert!(
+                    t.limit_usage(&limits).within(1e-6),
+                    "{:?}",
+                    t.limit_usage(&limits)
+                );
+                let h = t.horizon();
+                for i in 0..6 {
+                    prop_assert!((t.q_at(0)[i] - start[i]).abs() < 1e-12);
+                    prop_assert!((t.q_at(h)[i] - goal[i]).abs() < 1e-6);
+                    prop_assert!(t.v_at(0)[i] == 0.0 && t.a_at(0)[i] == 0.0);
+                    prop_assert!(t.v_at(h)[i].abs() < 1e-6 && t.a_at(h)[i].abs() < 1e-6);
+                }
+                let bound = t_step_lower_bound(&start, &goal, &limits, h) * h as f64;
+                prop_assert!(
+                    t.duration() >= bound - 1e-9,
+                    "duration {} below the time-optimal bound {bound}",
+                    t.duration()
+                );
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert!(
+        solved.get() >= 20,
+        "only {} of 24 free-space problems solved",
+        solved.get()
+    );
+}
+
+fn cell() -> bomp::LoadedWorkcell {
+    Workcell::default().load(std::path::Path::new(".")).unwrap()
+}
+
+/// A bin with a tall stack next to the target: the box must be lifted over it.
+fn fixture_lift_over() -> Scene {
+    let bin = Bin::default();
+    let c = bin.center_bottom;
+    let f = bin.floor_z();
+    let boxes = vec![
+        BoxObject::axis_aligned([0.2286, 0.1524, 0.0762], [c[0], c[1] - 0.15, f + 0.0381]),
+        BoxObject::axis_aligned([0.2286, 0.1524, 0.0762], [c[0], c[1] + 0.05, f + 0.0381]),
+        BoxObject::axis_aligned(
+            [0.2286, 0.1524, 0.0762],
+            [c[0], c[1] + 0.05, f + 0.0381 + 0.0762],
+        ),
+    ];
+    Scene {
+        format: "bomp.scene.v1".into(),
+        bin,
+        boxes,
+        heightmap: None,
+        target_box: Some(0),
+        goal_q: None,
+    }
+}
+
+/// A box near the middle of an otherwise empty bin: the tool must clear the wall.
+fn fixture_clear_wall() -> Scene {
+    let bin = Bin::default();
+    let c = bin.center_bottom;
+    let boxes = vec![BoxObject::axis_aligned(
+        [0.1524, 0.1016, 0.0762],
+        [c[0] + 0.05, c[1] - 0.2, bin.floor_z() + 0.0381],
+    )];
+    Scene {
+        format: "bomp.scene.v1".into(),
+        bin,
+        boxes,
+        heightmap: None,
+        target_box: Some(0),
+        goal_q: None,
+    }
+}
+
+#[test]
+fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
+    let cell = cell();
+    for (name, scene) in [
+        ("lift over a stack", fixture_lift_over()),
+        ("clear the wall", fixture_clear_wall()),
+    ] {
+        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+            .unwrap()
+            .unwrap();
+        let problem = PlanningProblem::new(
+            &cell.robot,
+            pick.start.clone(),
+            pick.goal.clone(),
+            pick.capsules.clone(),
+        )
+        .unwrap();
+        let mut durations = Vec::new();
+        for mode in [SearchMode::FirstFeasible, SearchMode::Optimal] {
+            let settings = PlannerSettings {
+                mode,
+                ..PlannerSettings::default()
+            };
+            let mut planner = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+                .with_settings(settings.clone());
+            let report = planner.plan(&problem).unwrap();
+            assert_eq!(
+                report.status,
+                PlanStatus::Solved,
+                "{name} ({mode:?}): {:?}",
+                report.metrics
+            );
+            let t = report.trajectory.unwrap();
+            let model = CollisionModel {
+                robot: &cell.robot,
+                env: &pick.env,
+                capsules: &pick.capsules,
+                inflation: 0.0,
+                activation: 0.0,
+                speed_floor: 0.0,
+                samples: 1,
+            };
+            let d = model.min_distance_dense(&t, 200, 1.0).unwrap();
+            assert!(
+                d >= 0.0,
+                "{name} ({mode:?}): the real capsules come {d} m into the height map"
+            );
+            assert!(t.limit_usage(cell.robot.limits()).within(1e-6));
+            durations.push(t.duration());
+        }
+        assert!(
+            durations[1] <= durations[0] + 1e-12,
+            "{name}: optimal {} longer than first-feasible {}",
+            durations[1],
+            durations[0]
+        );
+    }
+}
+
+#[test]
+fn every_status_is_reachable() {
+    let cell = cell();
+    let scene = fixture_clear_wall();
+    let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+        .unwrap()
+        .unwrap();
+    let caps = pick.capsules.clone();
+    let plan = |start: Vec<f64>,
+                goal: Vec<f64>,
+                settings: PlannerSettings,
+                robot: bomp_robots::LoadedRobot| {
+        let problem = PlanningProblem::new(&robot, start, goal, caps.clone()).unwrap();
+        Planner::new(robot, pick.env.clone(), clarabel())
+            .with_settings(settings)
+            .plan(&problem)
+            .unwrap()
+            .status
+    };
+    // Start in collision: the grasp configuration moved 20 cm towards the far wall (walls are
+    // never carved).
+    let mut low_pose = cell.robot.tip_pose(&pick.start).unwrap();
+    low_pose.translation.vector.x += 0.2;
+    let low = cell.robot.solve_preferred(&low_pose, &pick.start).unwrap();
+    assert_eq!(
+        plan(
+            low.clone(),
+            pick.goal.clone(),
+            PlannerSettings::default(),
+            cell.robot.clone()
+        ),
+        PlanStatus::StartInCollision
+    );
+    assert_eq!(
+        plan(
+            pick.start.clone(),
+            low,
+            PlannerSettings::default(),
+            cell.robot.clone()
+        ),
+        PlanStatus::GoalInCollision
+    );
+    // Limits too tight for any duration up to max_t_step.
+    let slow = JointLimits {
+        velocity: vec![0.05; 6],
+        ..JointLimits::ur5()
+    };
+    let robot = bomp_robots::LoadedRobot::Ur5(Ur5::with_limits(slow).unwrap());
+    assert_eq!(
+        plan(
+            pick.start.clone(),
+            pick.goal.clone(),
+            PlannerSettings::default(),
+            robot
+        ),
+        PlanStatus::LimitsInfeasible
+    );
+    // A wall-clock budget too small for one QP.
+    let rushed = PlannerSettings {
+        time_limit: 1e-6,
+        ..PlannerSettings::default()
+    };
+    assert_eq!(
+        plan(
+            pick.start.clone(),
+            pick.goal.clone(),
+            rushed,
+            cell.robot.clone()
+        ),
+        PlanStatus::TimeLimit
+    );
+    // Infeasible (no collision-free motion) has its own test below.
+}
+
+/// An infinite wall `x ∈ [x0, x1]` (all y, z): it separates the bin (x ≈ 0.55) from the drop-off
+/// (x = 0), so every motion between them collides.
+struct WallX {
+    x0: f64,
+    x1: f64,
+}
+impl CollisionEnv for WallX {
+    fn clearance(&self, c: &Capsule, max_distance: f64) -> Option<Clearance> {
+        let (a, b) = (c.segment.a, c.segment.b);
+        let (lo, hi) = if a.x <= b.x { (a, b) } else { (b, a) };
+        let (distance, point, direction) = if hi.x < self.x0 {
+            (self.x0 - hi.x - c.radius, hi, -nalgebra::Vector3::x())
+        } else if lo.x > self.x1 {
+            (lo.x - self.x1 - c.radius, lo, nalgebra::Vector3::x())
+        } else if hi.x - self.x0 < self.x1 - lo.x {
+            (-(hi.x - self.x0) - c.radius, hi, -nalgebra::Vector3::x())
+        } else {
+            (-(self.x1 - lo.x) - c.radius, lo, nalgebra::Vector3::x())
+        };
+        let len = (b - a).norm();
+        let param = if len > 0.0 {
+            (point - a).norm() / len
+        } else {
+            0.0
+        };
+        (distance < max_distance).then_some(Clearance {
+            distance,
+            param,
+            point,
+            env_point: point,
+            direction,
+            move_up: false,
+            obstacle: 0,
+        })
+    }
+    fn name(&self) -> &str {
+        "wall"
+    }
+}
+
+#[test]
+fn infeasible_when_a_wall_separates_start_and_goal() {
+    let cell = cell();
+    let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
+        .unwrap()
+        .unwrap();
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )
+    .unwrap();
+    let settings = PlannerSettings {
+        max_sqp_iterations: 10,
+        max_penalty_increases: 1,
+        max_t_step: 0.25,
+        ..PlannerSettings::default()
+    };
+    let report = Planner::new(cell.robot.clone(), WallX { x0: 0.27, x1: 0.29 }, clarabel())
+        .with_settings(settings)
+        .plan(&problem)
+        .unwrap();
+    assert_eq!(
+        report.status,
+        PlanStatus::Infeasible,
+        "{:?}",
+        report.metrics
+    );
+    assert!(report.trajectory.is_none());
+}
+
+#[test]
+fn nan_and_bad_inputs_are_errors() {
+    let robot = Ur5::new();
+    let caps = Tool::default().capsules();
+    let mut q = vec![0.0; 6];
+    q[2] = f64::NAN;
+    assert!(PlanningProblem::new(&robot, q, vec![0.0; 6], caps.clone()).is_err());
+    assert!(PlanningProblem::new(&robot, vec![0.0; 5], vec![0.0; 6], caps.clone()).is_err());
+    assert!(
+        PlanningProblem::new(
+            &robot,
+            vec![0.0; 6],
+            vec![0.0, 0.0, 4.0, 0.0, 0.0, 0.0],
+            caps.clone()
+        )
+        .is_err(),
+        "elbow beyond ±π"
+    );
+    let problem = PlanningProblem::new(&robot, vec![0.0; 6], vec![0.1; 6], caps).unwrap();
+    let bad = PlannerSettings {
+        inflation: f64::NAN,
+        ..PlannerSettings::default()
+    };
+    let err = Planner::new(robot, FreeSpace, clarabel())
+        .with_settings(bad)
+        .plan(&problem)
+        .unwrap_err();
+    assert!(err.to_string().contains("settings.inflation"), "{err}");
+    let scene = r#"{"format": "bomp.scene.v1", "bin": {"center_bottom": [0.55, 0.0, -0.75], "inner_size": [0.562, 1.06, 0.46], "wall_thickness": 0.02},
+                  "boxes": [{"size": [0.1, 0.1, 0.05], "position": [0.55, NaN, -0.7], "quaternion_xyzw": [0, 0, 0, 1]}]}"#;
+    assert!(Scene::from_json_str(scene, std::path::Path::new("s.json")).is_err());
+}
+
+#[test]
+fn same_result_bit_for_bit_with_one_and_two_threads() {
+    let cell = cell();
+    let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
+        .unwrap()
+        .unwrap();
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )
+    .unwrap();
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+                .plan(&problem)
+                .unwrap()
+                .trajectory
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.is_some());
+    assert_eq!(a, b);
+}
+
+#[test]
+fn analytic_and_finite_difference_jacobians_agree() {
+    let cell = cell();
+    let pick = prepare_pick(&fixture_lift_over(), &cell, &PickSettings::default())
+        .unwrap()
+        .unwrap();
+    let model = CollisionModel {
+        robot: &cell.robot,
+        env: &pick.env,
+        capsules: &pick.capsules,
+        inflation: 0.01,
+        activation: 0.02,
+        speed_floor: 0.1,
+        samples: 50,
+    };
+    let strategy = (
+        proptest::collection::vec(-0.3f64..0.3, 12),
+        proptest::collection::vec(-1.0f64..1.0, 12),
+        0.05f64..0.16,
+    );
+    let compared = std::cell::Cell::new(0);
+    runner(64)
+        .run(&strategy, |(dq, v, dt)| {
+            let q0: Vec<f64> = pick
+                .start
+                .iter()
+                .zip(&dq[..6])
+                .map(|(a, b)| a + b)
+                .collect();
+            let q1: Vec<f64> = pick
+                .start
+                .iter()
+                .zip(&dq[6..])
+                .map(|(a, b)| a + 0.5 * b)
+                .collect();
+            let ends = SegmentEnds {
+                q0: &q0,
+                v0: &v[..6],
+                q1: &q1,
+                v1: &v[6..],
+            };
+            let an = model
+                .segment_cost(ends, dt, JacobianMode::Analytic, 1e-6)
+                .unwrap();
+            let fd = model
+                .segment_cost(ends, dt, JacobianMode::FiniteDifference, 1e-6)
+                .unwrap();
+            prop_assert!((an.value - fd.value).abs() < 1e-12);
+            let norm = an.grad.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 1e-6 {
+                let diff = an
+                    .grad
+                    .iter()
+                    .zip(&fd.grad)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                prop_assert!(
+                    diff / norm < 1e-4,
+                    "relative difference {:.3e} (|grad| {norm:.3e})",
+                    diff / norm
+                );
+                compared.set(compared.get() + 1);
+            }
+            Ok(())
+        })
+        .unwrap();
+    assert!(
+        compared.get() >= 48,
+        "only {} of 64 configurations had an active collision term",
+        compared.get()
+    );
+}
