@@ -12,14 +12,12 @@ use crate::timeopt::t_step_lower_bound;
 use crate::warmstart::{LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter};
 use crate::{PlanError, PlanningProblem, Trajectory};
 
-/// Clarabel settings for the planner's QPs: the library defaults except `max_iter = 50`. The
+/// Clarabel settings for the planner's QPs: the library defaults except `max_iter = 50` and no
+/// iterative refinement (half the solve time in profiles; the SQP re-solves every step anyway). The
 /// planner's QPs converge in 20–35 interior-point iterations; more means a (nearly) infeasible
 /// duration, which should fail fast rather than run to Clarabel's 200.
 pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
-    bomp_solvers::ClarabelSettings {
-        max_iter: 50,
-        ..Default::default()
-    }
+    bomp_solvers::ClarabelSettings { max_iter: 50, iterative_refinement_enable: false, ..Default::default() }
 }
 
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.

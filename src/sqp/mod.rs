@@ -356,7 +356,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     let true_merit = jerk_cost(&self.layout, &x_new, dt) + weight * lin_new.total();
                     let approx = merit - model_merit;
                     let exact = merit - true_merit;
-                    tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), status = ?out.status, qp_iters = out.iterations, "sqp step");
+                    tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), status = ?out.status, qp_iters = out.iterations, qp_s = out.solve_time.as_secs_f64(), rebuilt = out.details.rebuilt, "sqp step");
                     let first = !have_dynamic_iterate;
                     if first || (approx > 0.0 && exact > 0.0) {
                         x = x_new;
