@@ -15,11 +15,14 @@ fn kinematics(c: &mut Criterion) {
         b.iter(|| {
             ur5.link_poses(black_box(&q), &mut poses).unwrap();
             let tip = Point3::from(poses[7].translation.vector);
-            ur5.point_jacobian(black_box(&q), 7, &tip, &mut jac).unwrap();
+            ur5.point_jacobian(black_box(&q), 7, &tip, &mut jac)
+                .unwrap();
             black_box(&jac);
         })
     });
-    c.bench_function("ur5_tip_pose", |b| b.iter(|| black_box(ur5.tip_pose(black_box(&q)).unwrap())));
+    c.bench_function("ur5_tip_pose", |b| {
+        b.iter(|| black_box(ur5.tip_pose(black_box(&q)).unwrap()))
+    });
     let pose = ur5.tip_pose(&q).unwrap();
     c.bench_function("ur5_closed_form_ik_all_solutions", |b| {
         b.iter(|| black_box(ur5.solve_all(black_box(&pose)).unwrap()))

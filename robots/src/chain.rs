@@ -73,8 +73,9 @@ impl SerialChain {
     /// acceleration and jerk limits are [`DEFAULT_ACCELERATION`] and [`DEFAULT_JERK`] because
     /// URDF cannot express them: set real ones with [`with_limits`](Self::with_limits).
     pub fn from_urdf_str(urdf: &str, base_link: &str, tip_link: &str) -> Result<Self, RobotError> {
-        let robot = urdf_rs::read_from_string(urdf)
-            .map_err(|e| RobotError::UrdfParse { message: e.to_string() })?;
+        let robot = urdf_rs::read_from_string(urdf).map_err(|e| RobotError::UrdfParse {
+            message: e.to_string(),
+        })?;
         Self::from_urdf(&robot, base_link, tip_link)
     }
 
@@ -91,7 +92,11 @@ impl SerialChain {
     }
 
     /// Flattens an already parsed URDF.
-    pub fn from_urdf(robot: &urdf_rs::Robot, base_link: &str, tip_link: &str) -> Result<Self, RobotError> {
+    pub fn from_urdf(
+        robot: &urdf_rs::Robot,
+        base_link: &str,
+        tip_link: &str,
+    ) -> Result<Self, RobotError> {
         let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
         let available = || {
             let mut v: Vec<&str> = links.iter().copied().collect();
@@ -100,18 +105,26 @@ impl SerialChain {
         };
         for l in [base_link, tip_link] {
             if !links.contains(l) {
-                return Err(RobotError::MissingLink { link: l.to_string(), available: available() });
+                return Err(RobotError::MissingLink {
+                    link: l.to_string(),
+                    available: available(),
+                });
             }
         }
         let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
         for j in &robot.joints {
             for l in [j.parent.link.as_str(), j.child.link.as_str()] {
                 if !links.contains(l) {
-                    return Err(RobotError::MissingLink { link: l.to_string(), available: available() });
+                    return Err(RobotError::MissingLink {
+                        link: l.to_string(),
+                        available: available(),
+                    });
                 }
             }
             if parent_joint.insert(j.child.link.as_str(), j).is_some() {
-                return Err(RobotError::Loop { link: j.child.link.clone() });
+                return Err(RobotError::Loop {
+                    link: j.child.link.clone(),
+                });
             }
         }
         // A URDF must be a tree: walking up from any link must end at a root.
@@ -120,7 +133,9 @@ impl SerialChain {
             let mut link = *start;
             while let Some(j) = parent_joint.get(link) {
                 if !seen.insert(link) {
-                    return Err(RobotError::Loop { link: link.to_string() });
+                    return Err(RobotError::Loop {
+                        link: link.to_string(),
+                    });
                 }
                 link = j.parent.link.as_str();
             }
@@ -131,7 +146,9 @@ impl SerialChain {
         let mut link = tip_link;
         while link != base_link {
             if !seen.insert(link) {
-                return Err(RobotError::Loop { link: link.to_string() });
+                return Err(RobotError::Loop {
+                    link: link.to_string(),
+                });
             }
             match parent_joint.get(link) {
                 Some(j) => {
@@ -139,7 +156,10 @@ impl SerialChain {
                     link = j.parent.link.as_str();
                 }
                 None => {
-                    return Err(RobotError::NoPath { base: base_link.into(), tip: tip_link.into() })
+                    return Err(RobotError::NoPath {
+                        base: base_link.into(),
+                        tip: tip_link.into(),
+                    })
                 }
             }
         }
@@ -156,7 +176,10 @@ impl SerialChain {
             for (index, value) in xyz.iter().chain(rpy.iter()).copied().enumerate() {
                 if !value.is_finite() {
                     return Err(RobotError::Config {
-                        message: format!("joint '{}' origin entry {index} is {value}; use finite numbers", j.name),
+                        message: format!(
+                            "joint '{}' origin entry {index} is {value}; use finite numbers",
+                            j.name
+                        ),
                     });
                 }
             }
@@ -170,12 +193,17 @@ impl SerialChain {
                 if v.iter().all(|x| x.is_finite()) && v.norm() > 1e-12 {
                     Ok(Unit::new_normalize(v))
                 } else {
-                    Err(RobotError::BadAxis { joint: j.name.clone(), axis: a })
+                    Err(RobotError::BadAxis {
+                        joint: j.name.clone(),
+                        axis: a,
+                    })
                 }
             };
             let motion = match j.joint_type {
                 urdf_rs::JointType::Fixed => Motion::Fixed,
-                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => Motion::Revolute(axis()?),
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                    Motion::Revolute(axis()?)
+                }
                 urdf_rs::JointType::Prismatic => Motion::Prismatic(axis()?),
                 ref other => {
                     return Err(RobotError::UnsupportedJoint {
@@ -189,12 +217,24 @@ impl SerialChain {
                 joint_names.push(j.name.clone());
                 actuated.push(segments.len());
                 let continuous = matches!(j.joint_type, urdf_rs::JointType::Continuous);
-                let (lo, hi) = if continuous { (f64::NEG_INFINITY, f64::INFINITY) } else { (j.limit.lower, j.limit.upper) };
+                let (lo, hi) = if continuous {
+                    (f64::NEG_INFINITY, f64::INFINITY)
+                } else {
+                    (j.limit.lower, j.limit.upper)
+                };
                 pmin.push(lo);
                 pmax.push(hi);
-                vel.push(if j.limit.velocity > 0.0 && j.limit.velocity.is_finite() { j.limit.velocity } else { DEFAULT_VELOCITY });
+                vel.push(if j.limit.velocity > 0.0 && j.limit.velocity.is_finite() {
+                    j.limit.velocity
+                } else {
+                    DEFAULT_VELOCITY
+                });
             }
-            segments.push(Segment { origin, motion, q_index });
+            segments.push(Segment {
+                origin,
+                motion,
+                q_index,
+            });
             link_names.push(j.child.link.clone());
         }
         let dof = joint_names.len();
@@ -206,7 +246,14 @@ impl SerialChain {
             jerk: vec![DEFAULT_JERK; dof],
         };
         limits.validate(dof)?;
-        Ok(Self { name: robot.name.clone(), segments, link_names, joint_names, actuated, limits })
+        Ok(Self {
+            name: robot.name.clone(),
+            segments,
+            link_names,
+            joint_names,
+            actuated,
+            limits,
+        })
     }
 
     /// Replaces the joint limits (validated against the chain's number of joints).
@@ -229,11 +276,20 @@ impl SerialChain {
 
     /// The 6×dof geometric Jacobian of the frame of `link` at `q`, in the world frame:
     /// `out[j] = [∂p/∂q_j ; ω_j]` with the linear part (m/rad) first and the angular part after.
-    pub fn spatial_jacobian(&self, q: &[f64], link: usize, out: &mut [[f64; 6]]) -> Result<Isometry3<f64>, RobotError> {
+    pub fn spatial_jacobian(
+        &self,
+        q: &[f64],
+        link: usize,
+        out: &mut [[f64; 6]],
+    ) -> Result<Isometry3<f64>, RobotError> {
         check_q(q, self.dof())?;
         self.check_link(link)?;
         if out.len() != self.dof() {
-            return Err(RobotError::WrongLength { what: "jacobian output", expected: self.dof(), got: out.len() });
+            return Err(RobotError::WrongLength {
+                what: "jacobian output",
+                expected: self.dof(),
+                got: out.len(),
+            });
         }
         let target = self.link_pose_unchecked(q, link).translation.vector;
         out.iter_mut().for_each(|c| *c = [0.0; 6]);
@@ -259,13 +315,18 @@ impl SerialChain {
 
     fn check_link(&self, link: usize) -> Result<(), RobotError> {
         if link >= self.link_names.len() {
-            return Err(RobotError::LinkIndex { index: link, count: self.link_names.len() });
+            return Err(RobotError::LinkIndex {
+                index: link,
+                count: self.link_names.len(),
+            });
         }
         Ok(())
     }
 
     fn link_pose_unchecked(&self, q: &[f64], link: usize) -> Isometry3<f64> {
-        self.segments[..link].iter().fold(Isometry3::identity(), |pose, seg| pose * seg.motion_pose(q))
+        self.segments[..link]
+            .iter()
+            .fold(Isometry3::identity(), |pose, seg| pose * seg.motion_pose(q))
     }
 
     /// The world pose of `link` at `q`.
@@ -300,7 +361,11 @@ impl Robot for SerialChain {
     fn link_poses(&self, q: &[f64], out: &mut [Isometry3<f64>]) -> Result<(), RobotError> {
         check_q(q, self.dof())?;
         if out.len() != self.link_names.len() {
-            return Err(RobotError::WrongLength { what: "link pose output", expected: self.link_names.len(), got: out.len() });
+            return Err(RobotError::WrongLength {
+                what: "link pose output",
+                expected: self.link_names.len(),
+                got: out.len(),
+            });
         }
         let mut pose = Isometry3::identity();
         out[0] = pose;
@@ -324,7 +389,11 @@ impl Robot for SerialChain {
         check_q(q, self.dof())?;
         self.check_link(link)?;
         if out.len() != self.dof() {
-            return Err(RobotError::WrongLength { what: "jacobian output", expected: self.dof(), got: out.len() });
+            return Err(RobotError::WrongLength {
+                what: "jacobian output",
+                expected: self.dof(),
+                got: out.len(),
+            });
         }
         out.iter_mut().for_each(|c| *c = Vector3::zeros());
         let mut pose = Isometry3::identity();

@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::{DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError, SerialChain, Ur5};
+use crate::{
+    DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError, SerialChain, Ur5,
+};
 
 /// Which kinematic model a workcell uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -113,13 +115,17 @@ impl RobotSpec {
             RobotKind::Urdf => {
                 let Some(rel) = &self.urdf else {
                     return Err(RobotError::Config {
-                        message: "robot.model = \"urdf\" needs robot.urdf = \"path/to/robot.urdf\"".into(),
+                        message: "robot.model = \"urdf\" needs robot.urdf = \"path/to/robot.urdf\""
+                            .into(),
                     });
                 };
                 let path = base_dir.join(rel);
                 let chain = SerialChain::from_urdf_file(&path, &self.base_link, &self.tip_link)?;
                 let limits = self.limits.apply(chain.limits());
-                LoadedRobot::Urdf(DlsIk::new(chain.with_limits(limits)?, DlsSettings::default()))
+                LoadedRobot::Urdf(DlsIk::new(
+                    chain.with_limits(limits)?,
+                    DlsSettings::default(),
+                ))
             }
         };
         let reference = match (&self.reference_q, &robot) {
@@ -144,7 +150,11 @@ impl LoadedRobot {
 
     /// The preferred inverse-kinematics solution: elbow-up nearest `reference` for the UR5,
     /// nearest `reference` for a URDF arm.
-    pub fn solve_preferred(&self, pose_world_tip: &Isometry3<f64>, reference: &[f64]) -> Result<Vec<f64>, RobotError> {
+    pub fn solve_preferred(
+        &self,
+        pose_world_tip: &Isometry3<f64>,
+        reference: &[f64],
+    ) -> Result<Vec<f64>, RobotError> {
         match self {
             LoadedRobot::Ur5(r) => r.solve_elbow_up_nearest(pose_world_tip, reference),
             LoadedRobot::Urdf(ik) => ik.solve_nearest(pose_world_tip, reference),
@@ -174,7 +184,13 @@ impl Robot for LoadedRobot {
     fn tip_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, RobotError> {
         self.inner().tip_pose(q)
     }
-    fn point_jacobian(&self, q: &[f64], link: usize, p: &Point3<f64>, out: &mut [Vector3<f64>]) -> Result<(), RobotError> {
+    fn point_jacobian(
+        &self,
+        q: &[f64],
+        link: usize,
+        p: &Point3<f64>,
+        out: &mut [Vector3<f64>],
+    ) -> Result<(), RobotError> {
         self.inner().point_jacobian(q, link, p, out)
     }
 }

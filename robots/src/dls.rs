@@ -79,7 +79,11 @@ impl DlsIk {
     }
 
     /// Runs damped least squares from `start`; `Some(q)` when it converged within tolerance.
-    pub fn solve_from(&self, target: &Isometry3<f64>, start: &[f64]) -> Result<Option<Vec<f64>>, RobotError> {
+    pub fn solve_from(
+        &self,
+        target: &Isometry3<f64>,
+        start: &[f64],
+    ) -> Result<Option<Vec<f64>>, RobotError> {
         check_pose(target)?;
         check_q(start, self.chain.dof())?;
         let n = self.chain.dof();
@@ -95,16 +99,24 @@ impl DlsIk {
         for _ in 0..self.settings.max_iterations {
             let pose = self.chain.spatial_jacobian(&q, tip, &mut jac)?;
             let (dp, dr) = pose_error(target, &pose);
-            if dp.norm() <= self.settings.position_tolerance && dr.norm() <= self.settings.orientation_tolerance {
+            if dp.norm() <= self.settings.position_tolerance
+                && dr.norm() <= self.settings.orientation_tolerance
+            {
                 return Ok(Some(q));
             }
             let j = DMatrix::from_fn(6, n, |r, c| jac[c][r]);
             let e = DVector::from_iterator(6, dp.iter().chain(dr.iter()).copied());
             // Damping only far from the target; near it, use (almost) Gauss–Newton to converge to
             // the tight tolerances.
-            let l2 = if e.norm() < 1e-3 { lambda2 * 1e-6 } else { lambda2 };
+            let l2 = if e.norm() < 1e-3 {
+                lambda2 * 1e-6
+            } else {
+                lambda2
+            };
             let jjt = &j * j.transpose() + DMatrix::identity(6, 6) * l2;
-            let Some(chol) = jjt.cholesky() else { return Ok(None) };
+            let Some(chol) = jjt.cholesky() else {
+                return Ok(None);
+            };
             let dq = j.transpose() * chol.solve(&e);
             for i in 0..n {
                 q[i] = (q[i] + dq[i]).clamp(lim.position_min[i], lim.position_max[i]);
@@ -133,7 +145,10 @@ impl InverseKinematics for DlsIk {
             }
             if let Some(q) = self.solve_from(pose_world_tip, &start)? {
                 let tol = self.settings.distinct_tolerance;
-                if !found.iter().any(|f| f.iter().zip(&q).all(|(a, b)| (a - b).abs() < tol)) {
+                if !found
+                    .iter()
+                    .any(|f| f.iter().zip(&q).all(|(a, b)| (a - b).abs() < tol))
+                {
                     found.push(q);
                 }
             }

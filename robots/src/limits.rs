@@ -58,7 +58,11 @@ impl JointLimits {
             ("limits.jerk", &self.jerk),
         ] {
             if v.len() != dof {
-                return Err(RobotError::WrongLength { what, expected: dof, got: v.len() });
+                return Err(RobotError::WrongLength {
+                    what,
+                    expected: dof,
+                    got: v.len(),
+                });
             }
         }
         for i in 0..dof {
@@ -66,7 +70,9 @@ impl JointLimits {
             if lo.is_nan() || hi.is_nan() || lo > hi {
                 return Err(RobotError::BadLimits {
                     joint: i,
-                    message: format!("position range [{lo}, {hi}] is empty or NaN; need min <= max"),
+                    message: format!(
+                        "position range [{lo}, {hi}] is empty or NaN; need min <= max"
+                    ),
                 });
             }
             for (name, x) in [

@@ -93,10 +93,18 @@ pub fn nearest(candidates: &[Vec<f64>], reference: &[f64]) -> Option<Vec<f64>> {
 /// Checks that `q` has `dof` finite entries.
 pub fn check_q(q: &[f64], dof: usize) -> Result<(), RobotError> {
     if q.len() != dof {
-        return Err(RobotError::WrongLength { what: "q", expected: dof, got: q.len() });
+        return Err(RobotError::WrongLength {
+            what: "q",
+            expected: dof,
+            got: q.len(),
+        });
     }
     if let Some((index, &value)) = q.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(RobotError::NonFinite { what: "q", index, value });
+        return Err(RobotError::NonFinite {
+            what: "q",
+            index,
+            value,
+        });
     }
     Ok(())
 }
@@ -107,7 +115,11 @@ pub fn check_pose(pose: &Isometry3<f64>) -> Result<(), RobotError> {
     let r = pose.rotation.coords;
     for (index, value) in t.iter().chain(r.iter()).copied().enumerate() {
         if !value.is_finite() {
-            return Err(RobotError::NonFinite { what: "pose [x, y, z, qx, qy, qz, qw]", index, value });
+            return Err(RobotError::NonFinite {
+                what: "pose [x, y, z, qx, qy, qz, qw]",
+                index,
+                value,
+            });
         }
     }
     Ok(())

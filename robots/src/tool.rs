@@ -53,14 +53,21 @@ pub struct Tool {
 
 impl Default for Tool {
     fn default() -> Self {
-        Self { length: 0.55, radius: 0.015 }
+        Self {
+            length: 0.55,
+            radius: 0.015,
+        }
     }
 }
 
 impl Tool {
     /// Checks that length and radius are finite and positive, and the radius fits the length.
     pub fn validate(&self) -> Result<(), RobotError> {
-        if !(self.length.is_finite() && self.length > 0.0 && self.radius.is_finite() && self.radius > 0.0) {
+        if !(self.length.is_finite()
+            && self.length > 0.0
+            && self.radius.is_finite()
+            && self.radius > 0.0)
+        {
             return Err(RobotError::Config {
                 message: format!(
                     "tool.length = {} and tool.radius = {} must be finite and > 0 (metres)",
@@ -70,7 +77,10 @@ impl Tool {
         }
         if 2.0 * self.radius > self.length {
             return Err(RobotError::Config {
-                message: format!("tool.radius = {} is more than half of tool.length = {}", self.radius, self.length),
+                message: format!(
+                    "tool.radius = {} is more than half of tool.length = {}",
+                    self.radius, self.length
+                ),
             });
         }
         Ok(())
@@ -86,7 +96,11 @@ impl Tool {
     pub fn capsules(&self) -> Vec<AttachedCapsule> {
         vec![AttachedCapsule {
             role: CapsuleRole::Tool,
-            capsule: Capsule::new(Point3::origin(), Point3::new(0.0, 0.0, self.length - self.radius), self.radius),
+            capsule: Capsule::new(
+                Point3::origin(),
+                Point3::new(0.0, 0.0, self.length - self.radius),
+                self.radius,
+            ),
         }]
     }
 
@@ -95,22 +109,38 @@ impl Tool {
     ///
     /// The tool's x axis is chosen as the world x axis projected onto the surface plane (or y when
     /// the normal is along x), then turned by `yaw`.
-    pub fn tip_pose_for_suction(&self, point: &Point3<f64>, normal: &Vector3<f64>, yaw: f64) -> Result<Isometry3<f64>, RobotError> {
-        let n = normal.try_normalize(1e-12).ok_or_else(|| RobotError::Config {
-            message: "the suction normal is zero or not finite".into(),
-        })?;
+    pub fn tip_pose_for_suction(
+        &self,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+        yaw: f64,
+    ) -> Result<Isometry3<f64>, RobotError> {
+        let n = normal
+            .try_normalize(1e-12)
+            .ok_or_else(|| RobotError::Config {
+                message: "the suction normal is zero or not finite".into(),
+            })?;
         if !point.coords.iter().all(|x| x.is_finite()) {
-            return Err(RobotError::Config { message: "the suction point is not finite".into() });
+            return Err(RobotError::Config {
+                message: "the suction point is not finite".into(),
+            });
         }
         let z = -n;
-        let seed = if z.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let seed = if z.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         let x0 = (seed - z * seed.dot(&z)).normalize();
         let y0 = z.cross(&x0);
         let (s, c) = yaw.sin_cos();
         let x = x0 * c + y0 * s;
         let y = z.cross(&x);
         let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
-        let pose_world_tcp = Isometry3::from_parts(Translation3::from(point.coords), UnitQuaternion::from_rotation_matrix(&rot));
+        let pose_world_tcp = Isometry3::from_parts(
+            Translation3::from(point.coords),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        );
         Ok(pose_world_tcp * self.pose_tip_tcp().inverse())
     }
 }
@@ -129,12 +159,23 @@ impl GraspedBox {
     pub fn validate(&self) -> Result<(), RobotError> {
         if !self.size.iter().all(|x| x.is_finite() && *x > 0.0) {
             return Err(RobotError::Config {
-                message: format!("grasped box size {:?} must be three finite positive lengths (m)", self.size.as_slice()),
+                message: format!(
+                    "grasped box size {:?} must be three finite positive lengths (m)",
+                    self.size.as_slice()
+                ),
             });
         }
         let p = &self.pose_tip_box;
-        if !p.translation.vector.iter().chain(p.rotation.coords.iter()).all(|x| x.is_finite()) {
-            return Err(RobotError::Config { message: "grasped box pose is not finite".into() });
+        if !p
+            .translation
+            .vector
+            .iter()
+            .chain(p.rotation.coords.iter())
+            .all(|x| x.is_finite())
+        {
+            return Err(RobotError::Config {
+                message: "grasped box pose is not finite".into(),
+            });
         }
         Ok(())
     }
@@ -166,7 +207,11 @@ impl GraspedBox {
                 b[long] = h[long];
                 AttachedCapsule {
                     role: CapsuleRole::Box,
-                    capsule: Capsule::new(self.pose_tip_box * Point3::from(a), self.pose_tip_box * Point3::from(b), radius),
+                    capsule: Capsule::new(
+                        self.pose_tip_box * Point3::from(a),
+                        self.pose_tip_box * Point3::from(b),
+                        radius,
+                    ),
                 }
             })
             .collect()

@@ -43,10 +43,22 @@ fn dh(theta: f64, d: f64, a: f64, alpha: f64) -> Matrix4<f64> {
     let (st, ct) = theta.sin_cos();
     let (sa, ca) = alpha.sin_cos();
     Matrix4::new(
-        ct, -st * ca, st * sa, a * ct, //
-        st, ct * ca, -ct * sa, a * st, //
-        0.0, sa, ca, d, //
-        0.0, 0.0, 0.0, 1.0,
+        ct,
+        -st * ca,
+        st * sa,
+        a * ct, //
+        st,
+        ct * ca,
+        -ct * sa,
+        a * st, //
+        0.0,
+        sa,
+        ca,
+        d, //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -82,8 +94,13 @@ impl Ur5 {
             .with_name("ur5");
         let base = Self::base_from_dh();
         let zero = [0.0; 6];
-        let flange = (base * Self::dh_to_iso(&Self::dh_fk_matrix(&zero))).inverse() * chain.tip_pose(&zero)?;
-        Ok(Self { chain, base, flange })
+        let flange = (base * Self::dh_to_iso(&Self::dh_fk_matrix(&zero))).inverse()
+            * chain.tip_pose(&zero)?;
+        Ok(Self {
+            chain,
+            base,
+            flange,
+        })
     }
 
     /// The fixed transform from the URDF `base_link` to the DH base frame: a rotation by π about z
@@ -98,11 +115,14 @@ impl Ur5 {
     }
 
     fn dh_fk_matrix(q: &[f64]) -> Matrix4<f64> {
-        (0..6).fold(Matrix4::identity(), |m, i| m * dh(q[i], UR5_D[i], UR5_A[i], UR5_ALPHA[i]))
+        (0..6).fold(Matrix4::identity(), |m, i| {
+            m * dh(q[i], UR5_D[i], UR5_A[i], UR5_ALPHA[i])
+        })
     }
 
     fn dh_to_iso(m: &Matrix4<f64>) -> Isometry3<f64> {
-        let rot = nalgebra::Rotation3::from_matrix_unchecked(m.fixed_view::<3, 3>(0, 0).into_owned());
+        let rot =
+            nalgebra::Rotation3::from_matrix_unchecked(m.fixed_view::<3, 3>(0, 0).into_owned());
         Isometry3::from_parts(
             nalgebra::Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
             nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
@@ -249,7 +269,10 @@ impl Ur5 {
 }
 
 fn max_dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 impl Default for Ur5 {
@@ -296,7 +319,8 @@ impl InverseKinematics for Ur5 {
     /// (θ5 ≈ 0) θ6 is set to 0 and θ4 absorbs the rest of the rotation.
     fn solve_all(&self, pose_world_tip: &Isometry3<f64>) -> Result<Vec<Vec<f64>>, RobotError> {
         check_pose(pose_world_tip)?;
-        let target = (self.base.inverse() * pose_world_tip * self.flange.inverse()).to_homogeneous();
+        let target =
+            (self.base.inverse() * pose_world_tip * self.flange.inverse()).to_homogeneous();
         let lim = self.chain.limits();
         Ok(self
             .solve_dh(&target, 0.0)?
@@ -306,7 +330,11 @@ impl InverseKinematics for Ur5 {
             .collect())
     }
 
-    fn solve_nearest(&self, pose_world_tip: &Isometry3<f64>, reference: &[f64]) -> Result<Vec<f64>, RobotError> {
+    fn solve_nearest(
+        &self,
+        pose_world_tip: &Isometry3<f64>,
+        reference: &[f64],
+    ) -> Result<Vec<f64>, RobotError> {
         check_q(reference, 6)?;
         let mut best: Option<(f64, Vec<f64>)> = None;
         for s in self.solve_all(pose_world_tip)? {

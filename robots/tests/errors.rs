@@ -1,6 +1,8 @@
 //! Bad input gets a clear error, never a panic.
 
-use bomp_robots::{InverseKinematics, Robot, RobotError, RobotKind, RobotSpec, SerialChain, Ur5, UR5_URDF};
+use bomp_robots::{
+    InverseKinematics, Robot, RobotError, RobotKind, RobotSpec, SerialChain, Ur5, UR5_URDF,
+};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 const TWO_LINK: &str = r#"<robot name="two">
@@ -66,12 +68,19 @@ fn a_loop_is_rejected() {
       <joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>
     </robot>"#;
     let err = SerialChain::from_urdf_str(urdf2, "a", "c").unwrap_err();
-    assert!(matches!(err, RobotError::Loop { ref link } if link == "c"), "{err}");
+    assert!(
+        matches!(err, RobotError::Loop { ref link } if link == "c"),
+        "{err}"
+    );
 }
 
 #[test]
 fn zero_axis_is_rejected() {
-    let urdf = TWO_LINK.replace("JOINT2", "revolute").replacen("axis xyz=\"0 0 1\"", "axis xyz=\"0 0 0\"", 1);
+    let urdf = TWO_LINK.replace("JOINT2", "revolute").replacen(
+        "axis xyz=\"0 0 1\"",
+        "axis xyz=\"0 0 0\"",
+        1,
+    );
     let err = SerialChain::from_urdf_str(&urdf, "a", "c").unwrap_err();
     assert!(matches!(err, RobotError::BadAxis { .. }), "{err}");
 }
@@ -79,13 +88,27 @@ fn zero_axis_is_rejected() {
 #[test]
 fn nan_and_wrong_length_q() {
     let ur5 = Ur5::new();
-    let err = ur5.tip_pose(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]).unwrap_err();
-    assert!(matches!(err, RobotError::NonFinite { what: "q", index: 1, value } if value.is_nan()), "{err}");
+    let err = ur5
+        .tip_pose(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0])
+        .unwrap_err();
+    assert!(
+        matches!(err, RobotError::NonFinite { what: "q", index: 1, value } if value.is_nan()),
+        "{err}"
+    );
     assert!(err.to_string().contains("q[1]"));
     let err = ur5.tip_pose(&[0.0; 5]).unwrap_err();
-    assert_eq!(err, RobotError::WrongLength { what: "q", expected: 6, got: 5 });
+    assert_eq!(
+        err,
+        RobotError::WrongLength {
+            what: "q",
+            expected: 6,
+            got: 5
+        }
+    );
     let mut out = vec![Vector3::zeros(); 6];
-    let err = ur5.point_jacobian(&[0.0; 6], 99, &Point3::origin(), &mut out).unwrap_err();
+    let err = ur5
+        .point_jacobian(&[0.0; 6], 99, &Point3::origin(), &mut out)
+        .unwrap_err();
     assert!(matches!(err, RobotError::LinkIndex { index: 99, .. }));
 }
 
@@ -96,20 +119,42 @@ fn unreachable_pose_says_why() {
     let err = ur5.solve_all(&far).unwrap_err();
     assert!(matches!(err, RobotError::Unreachable { .. }), "{err}");
     assert!(err.to_string().contains("out of reach"), "{err}");
-    let nan = Isometry3::from_parts(Translation3::new(f64::NAN, 0.0, 0.3), UnitQuaternion::identity());
-    assert!(matches!(ur5.solve_all(&nan).unwrap_err(), RobotError::NonFinite { .. }));
+    let nan = Isometry3::from_parts(
+        Translation3::new(f64::NAN, 0.0, 0.3),
+        UnitQuaternion::identity(),
+    );
+    assert!(matches!(
+        ur5.solve_all(&nan).unwrap_err(),
+        RobotError::NonFinite { .. }
+    ));
 }
 
 #[test]
 fn robot_spec_errors() {
-    let spec = RobotSpec { model: RobotKind::Urdf, ..RobotSpec::default() };
+    let spec = RobotSpec {
+        model: RobotKind::Urdf,
+        ..RobotSpec::default()
+    };
     let err = spec.load(std::path::Path::new(".")).unwrap_err();
     assert!(err.to_string().contains("robot.urdf"), "{err}");
     let spec: Result<RobotSpec, _> = toml::from_str("model = \"ur5\"\nbogus = 1\n");
     assert!(spec.unwrap_err().to_string().contains("bogus"));
     let spec: RobotSpec = toml::from_str("[limits]\nvelocity = [1, 1, 1]\n").unwrap();
     let err = spec.load(std::path::Path::new(".")).unwrap_err();
-    assert!(matches!(err, RobotError::WrongLength { what: "limits.velocity", expected: 6, got: 3 }), "{err}");
+    assert!(
+        matches!(
+            err,
+            RobotError::WrongLength {
+                what: "limits.velocity",
+                expected: 6,
+                got: 3
+            }
+        ),
+        "{err}"
+    );
     let spec: RobotSpec = toml::from_str("[limits]\njerk = [1, 1, 1, 1, 1, -1]\n").unwrap();
-    assert!(matches!(spec.load(std::path::Path::new(".")).unwrap_err(), RobotError::BadLimits { joint: 5, .. }));
+    assert!(matches!(
+        spec.load(std::path::Path::new(".")).unwrap_err(),
+        RobotError::BadLimits { joint: 5, .. }
+    ));
 }

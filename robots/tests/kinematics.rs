@@ -7,7 +7,11 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 fn runner(cases: u32) -> TestRunner {
-    let config = Config { cases, failure_persistence: None, ..Config::default() };
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
     TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]))
 }
 
@@ -33,14 +37,26 @@ fn urdf_chain_matches_k_crate() {
             serial.update_transforms();
             let t = serial.end_transform();
             let ours = chain.tip_pose(&q).unwrap();
-            let kt = [t.translation.vector.x, t.translation.vector.y, t.translation.vector.z];
-            let kq = [t.rotation.coords.x, t.rotation.coords.y, t.rotation.coords.z, t.rotation.coords.w];
-            for i in 0..3 {
-                prop_assert!((ours.translation.vector[i] - kt[i]).abs() < 1e-12);
+            let kt = [
+                t.translation.vector.x,
+                t.translation.vector.y,
+                t.translation.vector.z,
+            ];
+            let kq = [
+                t.rotation.coords.x,
+                t.rotation.coords.y,
+                t.rotation.coords.z,
+                t.rotation.coords.w,
+            ];
+            for (i, k) in kt.iter().enumerate() {
+                prop_assert!((ours.translation.vector[i] - k).abs() < 1e-12);
             }
             let oq = ours.rotation.coords;
             let dot: f64 = (0..4).map(|i| oq[i] * kq[i]).sum();
-            prop_assert!(dot.abs() > 1.0 - 1e-12, "rotation differs: {oq:?} vs {kq:?}");
+            prop_assert!(
+                dot.abs() > 1.0 - 1e-12,
+                "rotation differs: {oq:?} vs {kq:?}"
+            );
             Ok(())
         })
         .unwrap();
@@ -72,7 +88,11 @@ fn ur5_zero_pose_is_the_datasheet_pose() {
 #[test]
 fn point_jacobian_matches_central_differences() {
     let ur5 = Ur5::new();
-    let strategy = (q_strategy(), 1usize..8, proptest::array::uniform3(-0.3f64..0.3));
+    let strategy = (
+        q_strategy(),
+        1usize..8,
+        proptest::array::uniform3(-0.3f64..0.3),
+    );
     runner(128)
         .run(&strategy, |(q, link, offset)| {
             // A point fixed in `link`'s frame.
@@ -92,7 +112,11 @@ fn point_jacobian_matches_central_differences() {
                 ur5.link_poses(&qm, &mut poses).unwrap();
                 let pm = poses[link] * local;
                 let fd = (pp - pm) / (2.0 * h);
-                prop_assert!((fd - jac[j]).norm() < 1e-8, "link {link} joint {j}: fd {fd:?} analytic {:?}", jac[j]);
+                prop_assert!(
+                    (fd - jac[j]).norm() < 1e-8,
+                    "link {link} joint {j}: fd {fd:?} analytic {:?}",
+                    jac[j]
+                );
             }
             Ok(())
         })
@@ -138,7 +162,10 @@ fn ur5_ik_round_trips_every_solution() {
             prop_assert!(sols.len() <= 8);
             for s in &sols {
                 let (dp, dr) = pose_dist(&ur5.tip_pose(s).unwrap(), &pose);
-                prop_assert!(dp < 1e-9 && dr < 1e-9, "solution {s:?} misses the pose by {dp} m, {dr} rad");
+                prop_assert!(
+                    dp < 1e-9 && dr < 1e-9,
+                    "solution {s:?} misses the pose by {dp} m, {dr} rad"
+                );
             }
             // The sampled configuration itself is among the solutions (up to 2π).
             let back = ur5.solve_nearest(&pose, &q).unwrap();
@@ -149,26 +176,42 @@ fn ur5_ik_round_trips_every_solution() {
         })
         .unwrap();
     let total = total.get();
-    assert!(total > 256 * 6, "generic poses have 8 solutions; got {total} over 256 poses");
+    assert!(
+        total > 256 * 6,
+        "generic poses have 8 solutions; got {total} over 256 poses"
+    );
 }
 
 #[test]
 fn ur5_elbow_up_choice() {
     let ur5 = Ur5::new();
     let reference = bomp_robots::UR5_REFERENCE_Q;
-    assert!(ur5.is_elbow_up(&reference).unwrap(), "the reference posture is elbow-up");
+    assert!(
+        ur5.is_elbow_up(&reference).unwrap(),
+        "the reference posture is elbow-up"
+    );
     let pose = ur5.tip_pose(&[0.2, -1.7, 1.6, -1.5, -1.57, 0.1]).unwrap();
     let q = ur5.solve_elbow_up_nearest(&pose, &reference).unwrap();
     assert!(ur5.is_elbow_up(&q).unwrap());
     let sols = ur5.solve_all(&pose).unwrap();
     let ups = sols.iter().filter(|s| ur5.is_elbow_up(s).unwrap()).count();
-    assert!(ups >= 1 && ups < sols.len(), "both elbow branches exist: {ups} of {}", sols.len());
+    assert!(
+        ups >= 1 && ups < sols.len(),
+        "both elbow branches exist: {ups} of {}",
+        sols.len()
+    );
 }
 
 #[test]
 fn dls_ik_converges_on_the_ur5_chain() {
     let chain = SerialChain::from_urdf_str(UR5_URDF, "base_link", "tool0").unwrap();
-    let ik = DlsIk::new(chain.clone(), DlsSettings { restarts: 8, ..DlsSettings::default() });
+    let ik = DlsIk::new(
+        chain.clone(),
+        DlsSettings {
+            restarts: 8,
+            ..DlsSettings::default()
+        },
+    );
     runner(24)
         .run(&q_strategy(), |q| {
             let pose = chain.tip_pose(&q).unwrap();
