@@ -47,6 +47,12 @@ pub enum BompError {
         /// The status name.
         status: &'static str,
     },
+    /// `bomp verify` found a violation.
+    #[error("verification failed: {failed}")]
+    VerificationFailed {
+        /// The failed checks, comma-separated.
+        failed: String,
+    },
     /// The robot layer rejected the input.
     #[error(transparent)]
     Robot(#[from] bomp_robots::RobotError),
@@ -63,6 +69,7 @@ impl BompError {
             BompError::Robot(_) => 5,
             BompError::NoPick { .. } => 7,
             BompError::NotSolved { .. } => 8,
+            BompError::VerificationFailed { .. } => 1,
         }
     }
 

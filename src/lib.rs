@@ -39,6 +39,7 @@ pub mod sqp;
 pub mod timeopt;
 mod trajectory;
 pub mod trajectory_file;
+pub mod verify;
 pub mod warmstart;
 mod workcell;
 

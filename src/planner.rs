@@ -17,7 +17,11 @@ use crate::{PlanError, PlanningProblem, Trajectory};
 /// planner's QPs converge in 20–35 interior-point iterations; more means a (nearly) infeasible
 /// duration, which should fail fast rather than run to Clarabel's 200.
 pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
-    bomp_solvers::ClarabelSettings { max_iter: 50, iterative_refinement_enable: false, ..Default::default() }
+    bomp_solvers::ClarabelSettings {
+        max_iter: 50,
+        iterative_refinement_enable: false,
+        ..Default::default()
+    }
 }
 
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.

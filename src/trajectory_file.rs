@@ -82,3 +82,131 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
     }
     doc
 }
+
+/// A trajectory file as read back (the fields `bomp verify` needs; others are ignored).
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct TrajectoryFile {
+    /// Must be `"bomp.trajectory.v1"`.
+    pub format: String,
+    /// The robot the trajectory is for.
+    pub robot: RobotRecord,
+    /// The limits the planner used.
+    pub limits: bomp_robots::JointLimits,
+    /// Number of segments.
+    pub horizon: usize,
+    /// Segment duration, s.
+    pub t_step: f64,
+    /// Knot positions, rad (`horizon + 1` rows).
+    pub q: Vec<Vec<f64>>,
+    /// Knot velocities, rad/s.
+    pub v: Vec<Vec<f64>>,
+    /// Knot accelerations, rad/s².
+    pub a: Vec<Vec<f64>>,
+    /// Segment jerks, rad/s³ (`horizon` rows).
+    pub j: Vec<Vec<f64>>,
+    /// Collision model.
+    pub collision: CollisionRecord,
+    /// The grasp.
+    #[serde(default)]
+    pub grasp: Option<GraspRecord>,
+}
+
+/// `robot` of a trajectory file.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct RobotRecord {
+    /// Model name.
+    pub name: String,
+    /// Joint names.
+    pub joint_names: Vec<String>,
+    /// Tip link.
+    pub tip_link: String,
+}
+
+/// `collision` of a trajectory file.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct CollisionRecord {
+    /// Capsules in the tip frame.
+    pub tip_capsules: Vec<CapsuleRecord>,
+    /// Inflation used while planning, m.
+    pub inflation: f64,
+}
+
+/// One capsule of `collision.tip_capsules`.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct CapsuleRecord {
+    /// `"tool"` or `"box"`.
+    pub role: CapsuleRole,
+    /// Segment start, tip frame, m.
+    pub a: [f64; 3],
+    /// Segment end, tip frame, m.
+    pub b: [f64; 3],
+    /// Radius, m.
+    pub radius: f64,
+}
+
+impl TrajectoryFile {
+    /// Parses a trajectory file; `origin` names it in messages.
+    pub fn from_json_str(text: &str, origin: &std::path::Path) -> Result<Self, crate::BompError> {
+        let parse = |message: String| crate::BompError::Parse {
+            path: origin.to_path_buf(),
+            message,
+        };
+        let f: TrajectoryFile = serde_json::from_str(text).map_err(|e| parse(e.to_string()))?;
+        if f.format != TRAJECTORY_FORMAT {
+            return Err(parse(format!(
+                "format is '{}', expected '{TRAJECTORY_FORMAT}'",
+                f.format
+            )));
+        }
+        let n = f.robot.joint_names.len();
+        let h = f.horizon;
+        for (what, rows, count) in [
+            ("q", &f.q, h + 1),
+            ("v", &f.v, h + 1),
+            ("a", &f.a, h + 1),
+            ("j", &f.j, h),
+        ] {
+            if rows.len() != count || rows.iter().any(|r| r.len() != n) {
+                return Err(parse(format!(
+                    "{what} must have {count} rows of {n} values"
+                )));
+            }
+            if let Some((r, c)) = rows
+                .iter()
+                .enumerate()
+                .find_map(|(r, row)| row.iter().position(|x| !x.is_finite()).map(|c| (r, c)))
+            {
+                return Err(parse(format!("{what}[{r}][{c}] is not a finite number")));
+            }
+        }
+        if !(f.t_step.is_finite() && f.t_step > 0.0) || h == 0 {
+            return Err(parse("t_step must be > 0 and horizon >= 1".into()));
+        }
+        Ok(f)
+    }
+
+    /// The trajectory exactly as stored (knots and jerks, not re-integrated).
+    pub fn trajectory(&self) -> Trajectory {
+        let flat = |rows: &Vec<Vec<f64>>| rows.iter().flatten().copied().collect::<Vec<f64>>();
+        Trajectory {
+            dof: self.robot.joint_names.len(),
+            t_step: self.t_step,
+            q: flat(&self.q),
+            v: flat(&self.v),
+            a: flat(&self.a),
+            j: flat(&self.j),
+        }
+    }
+
+    /// The attached capsules.
+    pub fn capsules(&self) -> Vec<AttachedCapsule> {
+        self.collision
+            .tip_capsules
+            .iter()
+            .map(|c| AttachedCapsule {
+                role: c.role,
+                capsule: parry3d_f64::shape::Capsule::new(c.a.into(), c.b.into(), c.radius),
+            })
+            .collect()
+    }
+}

@@ -4,6 +4,7 @@ mod demo;
 mod fk;
 mod ik;
 mod plan;
+mod verify;
 
 use std::path::PathBuf;
 
@@ -27,6 +28,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Plan a scene's pick and write the trajectory file.
     Plan(plan::PlanArgs),
+    /// Check a trajectory file against its scene: dynamics, limits, endpoints, collisions.
+    Verify(verify::VerifyArgs),
     /// Forward kinematics: the tip pose for a joint configuration.
     Fk(fk::FkArgs),
     /// Inverse kinematics: every joint configuration that reaches a tip pose.
@@ -47,6 +50,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
         Command::Demo(args) => demo::run(args, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
+        Command::Verify(args) => verify::run(args, out),
         Command::Ik(args) => ik::run(args, out),
     }
 }

@@ -1,0 +1,269 @@
+//! An independent check of a trajectory against its scene (`bomp verify`).
+//!
+//! Nothing here trusts the planner: dynamics are re-integrated from the jerks, limits are checked
+//! in continuous time (exact extrema inside segments), the collision model is rebuilt from the
+//! scene, and the exact box geometry (parry cuboids) is checked besides the capsule model.
+
+use bomp_environments::{CapsuleHeightMapEnv, CapsuleModelSettings, CollisionEnv, ExactBoxScene};
+use bomp_robots::{CapsuleRole, Robot};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::scene::Scene;
+use crate::trajectory_file::TrajectoryFile;
+use crate::{BompError, LoadedWorkcell};
+
+/// One check of a verification.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Check {
+    /// Short name (`"dynamics"`, `"velocity"`, …).
+    pub name: &'static str,
+    /// Whether it passed.
+    pub passed: bool,
+    /// The measured value.
+    pub value: f64,
+    /// The bound it was compared with.
+    pub bound: f64,
+    /// What the value means.
+    pub detail: String,
+}
+
+/// The outcome of a verification.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct VerifyReport {
+    /// Every check, in order.
+    pub checks: Vec<Check>,
+    /// True when every check passed.
+    pub passed: bool,
+}
+
+/// Settings of the verification.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VerifySettings {
+    /// Samples per segment for the collision checks (default: 400).
+    pub samples_per_segment: usize,
+    /// Dynamics tolerance on the knots vs. re-integration, rad, rad/s, rad/s² (default: 1e-6).
+    pub dynamics_tolerance: f64,
+    /// Relative limit tolerance (default: 1e-6).
+    pub limit_tolerance: f64,
+    /// Endpoint tolerance, rad and rad/s (default: 1e-6).
+    pub endpoint_tolerance: f64,
+    /// Distance tolerance of the collision checks, m (default: 1e-6; exact contact counts as clear).
+    pub distance_tolerance: f64,
+}
+
+impl Default for VerifySettings {
+    fn default() -> Self {
+        Self {
+            samples_per_segment: 400,
+            dynamics_tolerance: 1e-6,
+            limit_tolerance: 1e-6,
+            endpoint_tolerance: 1e-6,
+            distance_tolerance: 1e-6,
+        }
+    }
+}
+
+fn check(
+    name: &'static str,
+    value: f64,
+    bound: f64,
+    passed: bool,
+    detail: impl Into<String>,
+) -> Check {
+    Check {
+        name,
+        passed,
+        value,
+        bound,
+        detail: detail.into(),
+    }
+}
+
+/// Verifies `file` against `scene` in the workcell `cell`.
+pub fn verify(
+    scene: &Scene,
+    file: &TrajectoryFile,
+    cell: &LoadedWorkcell,
+    settings: &VerifySettings,
+) -> Result<VerifyReport, BompError> {
+    let robot = &cell.robot;
+    let traj = file.trajectory();
+    let n = traj.dof;
+    let mut checks = Vec::new();
+    if n != robot.dof() || file.robot.joint_names != robot.joint_names() {
+        return Err(BompError::invalid(
+            "trajectory",
+            format!(
+                "it is for robot '{}' with joints {:?}; the workcell's robot has {:?}",
+                file.robot.name,
+                file.robot.joint_names,
+                robot.joint_names()
+            ),
+        ));
+    }
+    // 1. Dynamics: knots equal the exact integral of the jerks.
+    let res = traj.dynamics_residual();
+    checks.push(check(
+        "dynamics",
+        res,
+        settings.dynamics_tolerance,
+        res <= settings.dynamics_tolerance,
+        "largest knot deviation from integrating the jerks (rad, rad/s, rad/s²)",
+    ));
+    // 2. Limits in continuous time, against the workcell's limits (the file's may be looser).
+    let u = traj.limit_usage(robot.limits());
+    let tol = settings.limit_tolerance;
+    checks.push(check(
+        "position",
+        u.position_excess,
+        tol,
+        u.position_excess <= tol,
+        "largest excursion beyond the position limits (rad)",
+    ));
+    checks.push(check(
+        "velocity",
+        u.velocity,
+        1.0 + tol,
+        u.velocity <= 1.0 + tol,
+        "peak |v| / v_max in continuous time",
+    ));
+    checks.push(check(
+        "acceleration",
+        u.acceleration,
+        1.0 + tol,
+        u.acceleration <= 1.0 + tol,
+        "peak |a| / a_max in continuous time",
+    ));
+    checks.push(check(
+        "jerk",
+        u.jerk,
+        1.0 + tol,
+        u.jerk <= 1.0 + tol,
+        "peak |j| / j_max",
+    ));
+    // 3. At rest at both ends.
+    let h = traj.horizon();
+    let rest = traj
+        .v_at(0)
+        .iter()
+        .chain(traj.a_at(0))
+        .chain(traj.v_at(h))
+        .chain(traj.a_at(h))
+        .map(|x| x.abs())
+        .fold(0.0, f64::max);
+    checks.push(check(
+        "endpoints at rest",
+        rest,
+        settings.endpoint_tolerance,
+        rest <= settings.endpoint_tolerance,
+        "largest |v| or |a| at t = 0 and t = T",
+    ));
+    // 4. Goal reached.
+    let goal = match &scene.goal_q {
+        Some(g) => Some(g.clone()),
+        None => crate::scene::dropoff_goal(cell).ok(),
+    };
+    match goal {
+        Some(g) if g.len() == n => {
+            let err = traj
+                .q_at(h)
+                .iter()
+                .zip(&g)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            checks.push(check(
+                "goal",
+                err,
+                settings.endpoint_tolerance,
+                err <= settings.endpoint_tolerance,
+                "largest |q(T) − goal| (rad)",
+            ));
+        }
+        _ => checks.push(check(
+            "goal",
+            f64::NAN,
+            settings.endpoint_tolerance,
+            false,
+            "the scene has no goal_q and the drop-off is unreachable",
+        )),
+    }
+    // 5. Capsule model, rebuilt from the scene and carved with the file's box capsules at t = 0.
+    let capsules = file.capsules();
+    let pose0 = robot.tip_pose(traj.q_at(0))?;
+    let box_world: Vec<_> = capsules
+        .iter()
+        .filter(|c| c.role == CapsuleRole::Box)
+        .map(|c| c.to_world(&pose0, file.collision.inflation))
+        .collect();
+    let map = scene.height_map(30, 40)?;
+    let mut env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &CapsuleModelSettings::default())
+        .map_err(|e| BompError::invalid("scene", e.to_string()))?;
+    env.carve(&box_world, 0.0);
+    let exact = ExactBoxScene::new(&scene.boxes, Some(&scene.bin))
+        .map_err(|e| BompError::invalid("scene", e.to_string()))?;
+    let grasped = file
+        .grasp
+        .as_ref()
+        .and_then(|g| g.box_index)
+        .and_then(|i| scene.boxes.get(i).map(|b| (i, b)));
+    let pose_tip_box = grasped.map(|(_, b)| pose0.inverse() * b.pose());
+    let (mut d_capsule, mut d_exact) = (f64::INFINITY, f64::INFINITY);
+    let (mut t_capsule, mut t_exact) = (0.0, 0.0);
+    let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
+    let k = settings.samples_per_segment.max(1);
+    for t in 0..h {
+        for s in 0..=k {
+            if s == 0 && t > 0 {
+                continue;
+            }
+            traj.eval_segment(t, s as f64 / k as f64, &mut q, &mut v);
+            let time = (t as f64 + s as f64 / k as f64) * traj.t_step;
+            let pose = robot.tip_pose(&q)?;
+            for c in &capsules {
+                if let Some(cl) = env.clearance(&c.to_world(&pose, 0.0), 1.0) {
+                    if cl.distance < d_capsule {
+                        (d_capsule, t_capsule) = (cl.distance, time);
+                    }
+                }
+            }
+            let tools: Vec<_> = capsules
+                .iter()
+                .filter(|c| c.role == CapsuleRole::Tool)
+                .map(|c| c.to_world(&pose, 0.0))
+                .collect();
+            let cuboid = pose_tip_box.map(|p| {
+                (
+                    pose * p,
+                    grasped
+                        .map(|(_, b)| b.half_extents())
+                        .unwrap_or_else(Vector3::zeros),
+                )
+            });
+            let d = exact.check(
+                &tools,
+                cuboid.as_ref().map(|(p, hx)| (p, hx)),
+                grasped.map(|(i, _)| i),
+            );
+            if d < d_exact {
+                (d_exact, t_exact) = (d, time);
+            }
+        }
+    }
+    let dt = settings.distance_tolerance;
+    checks.push(check("capsule model", d_capsule, -dt, d_capsule >= -dt, format!("smallest distance (m) of the uninflated tool and box capsules to the carved capsule height map, at t = {t_capsule:.3} s ({k} samples per segment)")));
+    let exact_detail = if grasped.is_some() {
+        format!("smallest distance (m) of the tool capsule and the exact grasped cuboid to the other boxes and the bin, at t = {t_exact:.3} s")
+    } else {
+        format!("smallest distance (m) of the tool capsule to the boxes and the bin (no grasped box recorded), at t = {t_exact:.3} s")
+    };
+    checks.push(check(
+        "exact geometry",
+        d_exact,
+        -dt,
+        d_exact >= -dt,
+        exact_detail,
+    ));
+    let passed = checks.iter().all(|c| c.passed);
+    Ok(VerifyReport { checks, passed })
+}
