@@ -33,6 +33,7 @@ pub mod cli;
 mod error;
 mod plan_error;
 mod planner;
+pub mod plot;
 mod problem;
 pub mod scene;
 pub mod sqp;

@@ -140,6 +140,18 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
                 .map_err(|e| BompError::invalid("trajectory", e.to_string()))?,
         )?;
         w(out, format!("wrote     {}", path.display()))?;
+        let png = args.out.join("plan.png");
+        let input = crate::plot::PlotInput {
+            trajectory: t,
+            robot: &cell.robot,
+            limits: bomp_robots::Robot::limits(&cell.robot),
+            capsules: problem.capsules(),
+            tool_length: cell.spec.tool.length,
+            env: planner.env(),
+            bin: &scene.bin,
+        };
+        crate::plot::plot_plan(&png, &input)?;
+        w(out, format!("wrote     {}", png.display()))?;
     }
     Ok(())
 }

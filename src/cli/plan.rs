@@ -39,6 +39,9 @@ pub struct PlanArgs {
     /// Collision Jacobians.
     #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
     pub jacobians: JacobianArg,
+    /// Draw the plan (joints, side/top views, clearance) into this PNG (or .svg) file.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
     /// Also write controller-rate samples at this period, s (e.g. 0.008).
     #[arg(long, value_name = "SECONDS")]
     pub sample_period: Option<f64>,
@@ -185,6 +188,19 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &serde_json::to_string_pretty(&doc)
                 .map_err(|e| BompError::invalid("trajectory", e.to_string()))?,
         )?;
+        w(out, format!("wrote      {}", path.display()))?;
+    }
+    if let (Some(path), Some(t)) = (&args.plot, &report.trajectory) {
+        let input = crate::plot::PlotInput {
+            trajectory: t,
+            robot: &cell.robot,
+            limits: bomp_robots::Robot::limits(&cell.robot),
+            capsules: problem.capsules(),
+            tool_length: cell.spec.tool.length,
+            env: &pick.env,
+            bin: &scene.bin,
+        };
+        crate::plot::plot_plan(path, &input)?;
         w(out, format!("wrote      {}", path.display()))?;
     }
     if report.status != PlanStatus::Solved {
