@@ -291,6 +291,12 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let mut any_dynamic = false;
         let mut notify = |t_step: f64, feasible: bool, metrics: &mut PlanMetrics| {
             metrics.trials.push(Trial { t_step, feasible });
+            tracing::info!(
+                t_step,
+                feasible,
+                elapsed_s = started.elapsed().as_secs_f64(),
+                "duration tried"
+            );
             if let Some(f) = observer.as_mut() {
                 f(&Progress {
                     t_step,

@@ -16,9 +16,47 @@ use crate::BompError;
 #[derive(Debug, Parser)]
 #[command(name = "bomp", version, about, long_about = None)]
 pub struct Cli {
+    /// More log output on stderr (-v: info, -vv: debug, -vvv: trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only errors on stderr, no progress bars.
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
     /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
+}
+
+impl Cli {
+    /// The `tracing` filter for the verbosity flags (`BOMP_LOG` overrides it).
+    pub fn log_filter(&self) -> String {
+        if let Ok(f) = std::env::var("BOMP_LOG") {
+            return f;
+        }
+        match (self.quiet, self.verbose) {
+            (true, _) => "error".into(),
+            (false, 0) => "warn".into(),
+            (false, 1) => "bomp=info,warn".into(),
+            (false, 2) => "bomp=debug,info".into(),
+            _ => "trace".into(),
+        }
+    }
+}
+
+/// A progress bar on stderr for `len` steps, hidden when stderr is not a terminal or `quiet`.
+pub(crate) fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({eta})")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_message(what.to_string());
+    bar
 }
 
 /// The subcommands.
@@ -46,6 +84,7 @@ pub struct WorkcellArg {
 
 /// Runs a parsed command line, writing results to `out`.
 pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
+    let _quiet = cli.quiet;
     match cli.command {
         Command::Demo(args) => demo::run(args, out),
         Command::Fk(args) => fk::run(args, out),
