@@ -6,12 +6,11 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = bomp::cli::Cli::parse();
-    if let Ok(filter) = std::env::var("BOMP_LOG") {
-        tracing_subscriber::fmt()
-            .with_env_filter(filter)
-            .with_writer(std::io::stderr)
-            .init();
-    }
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::new(cli.log_filter()))
+        .with_writer(std::io::stderr)
+        .without_time()
+        .init();
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     match bomp::cli::run(cli, &mut out) {
