@@ -6,7 +6,8 @@ use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::{PlanStatus, Planner, PlanningProblem, Workcell};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// Plans the pick and prints the result.
+pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     if std::env::var_os("BOMP_DEBUG").is_some() {
         tracing_subscriber::fmt()
             .with_env_filter("bomp=debug")
@@ -32,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = Planner::new(
         cell.robot.clone(),
         pick.env,
-        ClarabelBackend::new(Default::default()),
+        ClarabelBackend::new(bomp::planner_clarabel_settings()),
     );
     let report = planner.plan(&problem)?;
     println!("status {:?}, metrics {:?}", report.status, report.metrics);

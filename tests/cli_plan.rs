@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn bomp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bomp")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_bomp"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn tmpdir(name: &str) -> PathBuf {
@@ -30,16 +33,32 @@ fn demo_writes_its_files_and_verify_accepts_them_but_not_corrupted_copies() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("status    solved"), "{text}");
     for f in ["scene.json", "trajectory.json", "plan.png"] {
-        assert!(dir.join(f).metadata().unwrap().len() > 100, "{f} missing or empty");
+        assert!(
+            dir.join(f).metadata().unwrap().len() > 100,
+            "{f} missing or empty"
+        );
     }
     let (scene, traj) = (dir.join("scene.json"), dir.join("trajectory.json"));
     let ok = bomp(&["verify", "--scene", s(&scene), "--trajectory", s(&traj)]);
-    assert!(ok.status.success(), "{}\n{}", String::from_utf8_lossy(&ok.stdout), err(&ok));
-    let json = bomp(&["verify", "--scene", s(&scene), "--trajectory", s(&traj), "--json"]);
+    assert!(
+        ok.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&ok.stdout),
+        err(&ok)
+    );
+    let json = bomp(&[
+        "verify",
+        "--scene",
+        s(&scene),
+        "--trajectory",
+        s(&traj),
+        "--json",
+    ]);
     let report: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
     assert_eq!(report["passed"], serde_json::Value::Bool(true));
 
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
     let corrupt = |edit: &dyn Fn(&mut serde_json::Value), name: &str| {
         let mut d = doc.clone();
         edit(&mut d);
@@ -47,10 +66,21 @@ fn demo_writes_its_files_and_verify_accepts_them_but_not_corrupted_copies() {
         std::fs::write(&p, serde_json::to_string(&d).unwrap()).unwrap();
         bomp(&["verify", "--scene", s(&scene), "--trajectory", s(&p)])
     };
-    let changed_jerk = corrupt(&|d| d["j"][3][1] = serde_json::json!(d["j"][3][1].as_f64().unwrap() + 5.0), "jerk.json");
-    assert_eq!(changed_jerk.status.code(), Some(1), "{}", err(&changed_jerk));
+    let changed_jerk = corrupt(
+        &|d| d["j"][3][1] = serde_json::json!(d["j"][3][1].as_f64().unwrap() + 5.0),
+        "jerk.json",
+    );
+    assert_eq!(
+        changed_jerk.status.code(),
+        Some(1),
+        "{}",
+        err(&changed_jerk)
+    );
     assert!(err(&changed_jerk).contains("dynamics"));
-    let shifted = corrupt(&|d| d["q"][8][0] = serde_json::json!(d["q"][8][0].as_f64().unwrap() + 0.01), "shifted.json");
+    let shifted = corrupt(
+        &|d| d["q"][8][0] = serde_json::json!(d["q"][8][0].as_f64().unwrap() + 0.01),
+        "shifted.json",
+    );
     assert_eq!(shifted.status.code(), Some(1));
     assert!(err(&shifted).contains("dynamics"));
     let wrong_goal = corrupt(
@@ -68,21 +98,41 @@ fn demo_writes_its_files_and_verify_accepts_them_but_not_corrupted_copies() {
 #[test]
 fn plan_writes_a_trajectory_for_the_demo_scene() {
     let dir = tmpdir("plan");
-    assert!(bomp(&["demo", "--seed", "5", "--out", s(&dir)]).status.success());
+    assert!(bomp(&["demo", "--seed", "5", "--out", s(&dir)])
+        .status
+        .success());
     let out_path = dir.join("t.json");
     let plot = dir.join("p.png");
-    let out = bomp(&["plan", "--scene", s(&dir.join("scene.json")), "--out", s(&out_path), "--plot", s(&plot), "--sample-period", "0.008"]);
+    let out = bomp(&[
+        "plan",
+        "--scene",
+        s(&dir.join("scene.json")),
+        "--out",
+        s(&out_path),
+        "--plot",
+        s(&plot),
+        "--sample-period",
+        "0.008",
+    ]);
     assert!(out.status.success(), "{}", err(&out));
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_path).unwrap()).unwrap();
     assert_eq!(doc["format"], "bomp.trajectory.v1");
     assert_eq!(doc["horizon"], 16);
     assert_eq!(doc["q"].as_array().unwrap().len(), 17);
     assert_eq!(doc["tip_poses"].as_array().unwrap().len(), 17);
     assert_eq!(doc["robot"]["joint_names"][0], "shoulder_pan_joint");
-    assert!(doc["collision"]["tip_capsules"].as_array().unwrap().iter().any(|c| c["role"] == "box"));
+    assert!(doc["collision"]["tip_capsules"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|c| c["role"] == "box"));
     let samples = doc["samples"].as_array().unwrap().len();
     let expected = (doc["duration"].as_f64().unwrap() / 0.008).floor() as usize + 1;
-    assert!(samples == expected || samples == expected + 1, "{samples} samples for {expected}");
+    assert!(
+        samples == expected || samples == expected + 1,
+        "{samples} samples for {expected}"
+    );
     assert!(plot.metadata().unwrap().len() > 1000);
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -90,7 +140,9 @@ fn plan_writes_a_trajectory_for_the_demo_scene() {
 #[test]
 fn bad_scene_files_get_one_line_messages_and_distinct_codes() {
     let dir = tmpdir("bad");
-    assert!(bomp(&["demo", "--seed", "5", "--out", s(&dir)]).status.success());
+    assert!(bomp(&["demo", "--seed", "5", "--out", s(&dir)])
+        .status
+        .success());
     let good = std::fs::read_to_string(dir.join("scene.json")).unwrap();
     let case = |name: &str, text: &str| {
         let p = dir.join(name);
@@ -103,7 +155,10 @@ fn bad_scene_files_get_one_line_messages_and_distinct_codes() {
     let malformed = case("malformed.json", &good[..good.len() / 2]);
     assert_eq!(malformed.status.code(), Some(4));
     assert!(err(&malformed).contains("line"), "{}", err(&malformed));
-    let unknown = case("unknown.json", &good.replacen("\"boxes\"", "\"boxez\": [], \"boxes\"", 1));
+    let unknown = case(
+        "unknown.json",
+        &good.replacen("\"boxes\"", "\"boxez\": [], \"boxes\"", 1),
+    );
     assert_eq!(unknown.status.code(), Some(4));
     assert!(err(&unknown).contains("boxez"), "{}", err(&unknown));
     let tag = case("tag.json", &good.replace("bomp.scene.v1", "bomp.scene.v0"));
@@ -114,12 +169,24 @@ fn bad_scene_files_get_one_line_messages_and_distinct_codes() {
         assert_eq!(err(o).trim().lines().count(), 1, "one line: {}", err(o));
     }
     // writing into a folder that does not exist: an error, and no temporary file left behind
-    let out = bomp(&["plan", "--scene", s(&dir.join("scene.json")), "--out", "/nonexistent/dir/t.json"]);
+    let out = bomp(&[
+        "plan",
+        "--scene",
+        s(&dir.join("scene.json")),
+        "--out",
+        "/nonexistent/dir/t.json",
+    ]);
     assert_eq!(out.status.code(), Some(3), "{}", err(&out));
     // the OSQP backend without the feature is a clear error
     #[cfg(not(feature = "osqp"))]
     {
-        let o = bomp(&["plan", "--scene", s(&dir.join("scene.json")), "--backend", "osqp"]);
+        let o = bomp(&[
+            "plan",
+            "--scene",
+            s(&dir.join("scene.json")),
+            "--backend",
+            "osqp",
+        ]);
         assert_eq!(o.status.code(), Some(5));
         assert!(err(&o).contains("--features osqp"));
     }

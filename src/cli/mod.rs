@@ -44,6 +44,7 @@ impl Cli {
 }
 
 /// A progress bar on stderr for `len` steps, hidden when stderr is not a terminal or `quiet`.
+#[allow(dead_code)] // used by the long-running subcommands (scene generation, benchmark)
 pub(crate) fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if quiet || !std::io::stderr().is_terminal() {

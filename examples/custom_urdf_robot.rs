@@ -1,0 +1,90 @@
+//! Use any URDF arm: here a small 4-joint arm written inline (the same code reads a URDF file
+//! with `SerialChain::from_urdf_file`), with numerical inverse kinematics, planned in free space
+//! with a custom `CollisionEnv` that keeps the tool above a table.
+//!
+//! `cargo run --release --example custom_urdf_robot`
+
+use bomp::{planner_clarabel_settings, PlanStatus, Planner, PlanningProblem};
+use bomp_environments::{Capsule, Clearance, CollisionEnv};
+use bomp_robots::{DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, SerialChain, Tool};
+use bomp_solvers::{ClarabelBackend, QpBackend};
+use nalgebra::{Point3, Vector3};
+
+const ARM: &str = r#"<robot name="tabletop4">
+  <link name="base"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="flange"/>
+  <joint name="yaw" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.2"/><axis xyz="0 0 1"/>
+    <limit lower="-3.1" upper="3.1" effort="10" velocity="2"/></joint>
+  <joint name="shoulder" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.05"/><axis xyz="0 1 0"/>
+    <limit lower="-2.0" upper="2.0" effort="10" velocity="2"/></joint>
+  <joint name="elbow" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.4 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="10" velocity="2"/></joint>
+  <joint name="wrist" type="revolute"><parent link="l3"/><child link="flange"/><origin xyz="0.35 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="10" velocity="3"/></joint>
+</robot>"#;
+
+/// A table top at z = 0: the distance of a capsule's lowest point above it.
+pub struct Table;
+
+impl CollisionEnv for Table {
+    fn clearance(&self, c: &Capsule, max_distance: f64) -> Option<Clearance> {
+        let (a, b) = (c.segment.a, c.segment.b);
+        let (low, param) = if a.z <= b.z { (a, 0.0) } else { (b, 1.0) };
+        let distance = low.z - c.radius;
+        (distance < max_distance).then_some(Clearance {
+            distance,
+            param,
+            point: low,
+            env_point: Point3::new(low.x, low.y, 0.0),
+            direction: Vector3::z(),
+            move_up: false,
+            obstacle: 0,
+        })
+    }
+    fn name(&self) -> &str {
+        "table"
+    }
+}
+
+/// Builds the arm, solves IK for two poses above the table and plans between them.
+pub fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let limits = JointLimits {
+        position_min: vec![-3.1, -2.0, -2.5, -2.5],
+        position_max: vec![3.1, 2.0, 2.5, 2.5],
+        velocity: vec![2.0, 2.0, 2.0, 3.0],
+        acceleration: vec![8.0; 4],
+        jerk: vec![200.0; 4],
+    };
+    let chain = SerialChain::from_urdf_str(ARM, "base", "flange")?.with_limits(limits)?;
+    println!(
+        "{}: {} joints {:?}",
+        chain.name(),
+        chain.dof(),
+        chain.joint_names()
+    );
+    let ik = DlsIk::new(chain.clone(), DlsSettings::default());
+    // Two reachable poses: FK of two configurations, recovered by IK.
+    let (qa, qb) = ([0.8, -0.6, 1.4, 0.6], [-0.9, -0.4, 1.2, 0.8]);
+    let start = ik.solve_nearest(&chain.tip_pose(&qa)?, &qa)?;
+    let goal = ik.solve_nearest(&chain.tip_pose(&qb)?, &qb)?;
+    let tool = Tool {
+        length: 0.15,
+        radius: 0.02,
+    };
+    let problem = PlanningProblem::new(&chain, start, goal, tool.capsules())?;
+    let report = Planner::new(
+        chain,
+        Table,
+        ClarabelBackend::new(planner_clarabel_settings()),
+    )
+    .plan(&problem)?;
+    println!("status {:?}", report.status);
+    if let Some(t) = &report.trajectory {
+        println!(
+            "motion {:.3} s, clearance {:?} m",
+            t.duration(),
+            report.metrics.min_clearance
+        );
+    }
+    assert_eq!(report.status, PlanStatus::Solved);
+    Ok(())
+}

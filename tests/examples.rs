@@ -1,0 +1,33 @@
+//! Every example runs (compiled into this test, so `cargo test` runs them all).
+
+#[path = "../examples/plan_one_pick.rs"]
+mod plan_one_pick;
+
+#[path = "../examples/custom_qp_backend.rs"]
+mod custom_qp_backend;
+
+#[path = "../examples/custom_warm_starter.rs"]
+mod custom_warm_starter;
+
+#[path = "../examples/custom_urdf_robot.rs"]
+mod custom_urdf_robot;
+
+#[test]
+fn plan_one_pick_runs() {
+    plan_one_pick::main().unwrap();
+}
+
+#[test]
+fn custom_qp_backend_runs() {
+    custom_qp_backend::main().unwrap();
+}
+
+#[test]
+fn custom_warm_starter_runs() {
+    custom_warm_starter::main().unwrap();
+}
+
+#[test]
+fn custom_urdf_robot_runs() {
+    custom_urdf_robot::main().unwrap();
+}
