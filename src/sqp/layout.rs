@@ -1,15 +1,19 @@
 //! The QP's variable and row layout: one fixed sparsity pattern reused for every solve.
 //!
-//! Variables: `q, v, a` at the `H + 1` knots, jerk `j` on the `H` segments, and one collision
-//! slack `s_t ≥ 0` per segment. Rows, in order:
-//! 1. dynamics (3a–3c), `3·n·H` equalities whose coefficients depend on `t_step`;
+//! Variables: `q, v̂, â` at the `H + 1` knots, jerk `ĵ` on the `H` segments, and one collision
+//! slack `s_t ≥ 0` per segment. The rates are **time-scaled** to position units, `v̂ = h·v`,
+//! `â = h²·a`, `ĵ = h³·j` (h = t_step), so the dynamics rows have constant coefficients, every
+//! variable is in radians, and a new `t_step` only changes bounds (better conditioning for
+//! both backends). Rows, in order:
+//! 1. dynamics (3a–3c), `3·n·H` equalities: `q⁺ = q + v̂ + â/2 + ĵ/6`, `v̂⁺ = v̂ + â + ĵ/2`,
+//!    `â⁺ = â + ĵ`;
 //! 2. one bound row per variable: endpoint equalities (2a–2d), joint limits (4) intersected with
 //!    the trust region on positions, `s ≥ 0`;
 //! 3. continuous-time velocity limit: the middle Bernstein coefficient `v_t + a_t·h/2` of the
-//!    quadratic velocity on each segment lies in `[−v_max, v_max]` (with the knot values, the
-//!    convex-hull property bounds |v| on the whole segment);
-//! 4. continuous-time position limit: the inner Bernstein coefficients `q_t + v_t·h/3` and
-//!    `q_{t+1} − v_{t+1}·h/3` of the cubic position lie inside the position box;
+//!    quadratic velocity on each segment lies in `[−v_max, v_max]` (`v̂ + â/2 ∈ ±h·v_max`; with
+//!    the knot values, the convex-hull property bounds |v| on the whole segment);
+//! 4. continuous-time position limit: the inner Bernstein coefficients `q_t + v̂_t/3` and
+//!    `q_{t+1} − v̂_{t+1}/3` of the cubic position lie inside the position box;
 //! 5. one linearized collision row per segment: `∇D_t·x − s_t ≤ ∇D_t·x̃ − D̃_t`.
 //!
 //! Acceleration is linear and jerk constant on a segment, so their knot/segment bounds are exact.
@@ -79,26 +83,25 @@ impl Layout {
     /// The matrix entries of A for segment duration `dt` and collision gradients `grad`
     /// (`grad[t]` has `4n` entries: ∂D_t/∂q_t, ∂D_t/∂v_t, ∂D_t/∂q_{t+1}, ∂D_t/∂v_{t+1}), in a
     /// fixed order (the same for every call, so values map onto one pattern).
-    pub fn a_triplets(&self, dt: f64, grad: &[Vec<f64>], out: &mut Vec<(usize, usize, f64)>) {
+    pub fn a_triplets(&self, _dt: f64, grad: &[Vec<f64>], out: &mut Vec<(usize, usize, f64)>) {
         out.clear();
         let (n, h) = (self.n, self.h);
-        let (dt2, dt3) = (dt * dt / 2.0, dt * dt * dt / 6.0);
         for t in 0..h {
             for i in 0..n {
                 let r = self.row_dyn() + 3 * (t * n + i);
                 out.extend_from_slice(&[
                     (r, self.q(t + 1, i), 1.0),
                     (r, self.q(t, i), -1.0),
-                    (r, self.v(t, i), -dt),
-                    (r, self.a(t, i), -dt2),
-                    (r, self.j(t, i), -dt3),
+                    (r, self.v(t, i), -1.0),
+                    (r, self.a(t, i), -0.5),
+                    (r, self.j(t, i), -1.0 / 6.0),
                     (r + 1, self.v(t + 1, i), 1.0),
                     (r + 1, self.v(t, i), -1.0),
-                    (r + 1, self.a(t, i), -dt),
-                    (r + 1, self.j(t, i), -dt2),
+                    (r + 1, self.a(t, i), -1.0),
+                    (r + 1, self.j(t, i), -0.5),
                     (r + 2, self.a(t + 1, i), 1.0),
                     (r + 2, self.a(t, i), -1.0),
-                    (r + 2, self.j(t, i), -dt),
+                    (r + 2, self.j(t, i), -1.0),
                 ]);
             }
         }
@@ -109,12 +112,12 @@ impl Layout {
             for i in 0..n {
                 let r = self.row_vmid() + t * n + i;
                 out.push((r, self.v(t, i), 1.0));
-                out.push((r, self.a(t, i), dt / 2.0));
+                out.push((r, self.a(t, i), 0.5));
                 let r = self.row_qctl() + 2 * (t * n + i);
                 out.push((r, self.q(t, i), 1.0));
-                out.push((r, self.v(t, i), dt / 3.0));
+                out.push((r, self.v(t, i), 1.0 / 3.0));
                 out.push((r + 1, self.q(t + 1, i), 1.0));
-                out.push((r + 1, self.v(t + 1, i), -dt / 3.0));
+                out.push((r + 1, self.v(t + 1, i), -1.0 / 3.0));
             }
         }
         for (t, g) in grad.iter().enumerate().take(h) {
@@ -140,10 +143,12 @@ impl Layout {
         x_ref: &[f64],
         trust: f64,
         dt: f64,
+        trust_velocity: bool,
         rhs: &[f64],
         l: &mut [f64],
         u: &mut [f64],
     ) {
+        let (h1, h2, h3) = (dt, dt * dt, dt * dt * dt);
         let (n, h) = (self.n, self.h);
         let inf = f64::INFINITY;
         for k in 0..self.row_bounds() {
@@ -171,15 +176,18 @@ impl Layout {
                 l[rb + self.q(t, i)] = lo;
                 u[rb + self.q(t, i)] = hi;
                 let end = t == 0 || t == h;
-                let vmax = if end { 0.0 } else { limits.velocity[i] };
-                let amax = if end { 0.0 } else { limits.acceleration[i] };
-                // Velocities shape the path between knots (Hermite terms h·v), so the trust region
-                // bounds h·|v − ṽ| too (`dt = 0`: positions only).
+                let vmax = if end { 0.0 } else { h1 * limits.velocity[i] };
+                let amax = if end {
+                    0.0
+                } else {
+                    h2 * limits.acceleration[i]
+                };
+                // Velocities shape the path between knots (Hermite terms h·v = v̂), so the trust
+                // region bounds |v̂ − v̂_ref| too, once the reference satisfies the dynamics.
                 let (mut vlo, mut vhi) = (-vmax, vmax);
-                if !end && trust.is_finite() && dt > 0.0 {
+                if !end && trust.is_finite() && trust_velocity {
                     let x = x_ref[self.v(t, i)];
-                    let r = trust / dt;
-                    let (a, b) = (vlo.max(x - r), vhi.min(x + r));
+                    let (a, b) = (vlo.max(x - trust), vhi.min(x + trust));
                     if a <= b {
                         (vlo, vhi) = (a, b);
                     }
@@ -189,8 +197,8 @@ impl Layout {
                 l[rb + self.a(t, i)] = -amax;
                 u[rb + self.a(t, i)] = amax;
                 if t < h {
-                    l[rb + self.j(t, i)] = -limits.jerk[i];
-                    u[rb + self.j(t, i)] = limits.jerk[i];
+                    l[rb + self.j(t, i)] = -h3 * limits.jerk[i];
+                    u[rb + self.j(t, i)] = h3 * limits.jerk[i];
                 }
             }
         }
@@ -201,8 +209,8 @@ impl Layout {
         for t in 0..h {
             for i in 0..n {
                 let r = self.row_vmid() + t * n + i;
-                l[r] = -limits.velocity[i];
-                u[r] = limits.velocity[i];
+                l[r] = -h1 * limits.velocity[i];
+                u[r] = h1 * limits.velocity[i];
                 let r = self.row_qctl() + 2 * (t * n + i);
                 // A joint with a range of 4π or more (the UR5's ±2π) cannot leave it inside a
                 // segment of a bin-picking motion; its rows stay in the pattern but unbounded
@@ -222,10 +230,10 @@ impl Layout {
         }
     }
 
-    /// The diagonal of P: `dt⁶` on the jerk variables (the objective ½Σ‖dt³·j_t‖², in rad², is
-    /// the paper's ½Σ‖j_t‖² scaled by a positive constant per `t_step`), 0 elsewhere.
-    pub fn p_diagonal(&self, dt: f64) -> Vec<(usize, f64)> {
-        let w = dt.powi(6);
+    /// The diagonal of P: 1 on the scaled jerks (the objective ½Σ‖ĵ_t‖² = ½Σ‖h³·j_t‖², in rad²,
+    /// is the paper's ½Σ‖j_t‖² times the constant h⁶ of one solve), 0 elsewhere.
+    pub fn p_diagonal(&self, _dt: f64) -> Vec<(usize, f64)> {
+        let w = 1.0;
         (0..self.h)
             .flat_map(|t| (0..self.n).map(move |i| (t, i)))
             .map(|(t, i)| (self.j(t, i), w))

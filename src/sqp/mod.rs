@@ -95,11 +95,11 @@ pub struct Sqp<'a, R: ?Sized, E: ?Sized, Q> {
     pub stats: SqpStats,
 }
 
-fn jerk_cost(layout: &Layout, x: &[f64], dt: f64) -> f64 {
-    let w = dt.powi(6);
+/// ½ Σ ĵ² with the scaled jerks ĵ = h³ j (rad²), the QP's quadratic objective.
+fn jerk_cost(layout: &Layout, x: &[f64], _dt: f64) -> f64 {
     (0..layout.h)
         .flat_map(|t| (0..layout.n).map(move |i| (t, i)))
-        .map(|(t, i)| 0.5 * w * x[layout.j(t, i)].powi(2))
+        .map(|(t, i)| 0.5 * x[layout.j(t, i)].powi(2))
         .sum()
 }
 
@@ -150,7 +150,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         let started = Instant::now();
         let l = &self.layout;
         let n = l.n;
-        let (qs, vs) = (&x[..(l.h + 1) * n], &x[(l.h + 1) * n..2 * (l.h + 1) * n]);
+        // The QP holds v̂ = h·v; the collision model wants v.
+        let qs = &x[..(l.h + 1) * n];
+        let vs: Vec<f64> = x[(l.h + 1) * n..2 * (l.h + 1) * n]
+            .iter()
+            .map(|v| v / dt)
+            .collect();
         let model = &self.model;
         let (mode, step) = (self.settings.jacobians, self.settings.fd_step);
         let costs: Result<Vec<SegmentCost>, PlanError> = (0..l.h)
@@ -162,36 +167,46 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     q1: &qs[(t + 1) * n..(t + 2) * n],
                     v1: &vs[(t + 1) * n..(t + 2) * n],
                 };
-                model.segment_cost(ends, dt, mode, step)
+                model.segment_cost(ends, dt, mode, step).map(|mut c| {
+                    // ∂D/∂v̂ = ∂D/∂v / h
+                    for k in (n..2 * n).chain(3 * n..4 * n) {
+                        c.grad[k] /= dt;
+                    }
+                    c
+                })
             })
             .collect();
         self.stats.collision_time += started.elapsed().as_secs_f64();
         Ok(Linearization { costs: costs? })
     }
 
-    /// Packs a trajectory's knots into the QP variable vector (slacks 0).
+    /// Packs a trajectory's knots into the QP variable vector, time-scaled (v̂ = h v, â = h² a,
+    /// ĵ = h³ j; slacks 0).
     fn pack(&self, traj: &Trajectory) -> Vec<f64> {
         let l = &self.layout;
+        let dt = traj.t_step;
         let mut x = vec![0.0; l.num_vars()];
         for t in 0..=l.h {
             for i in 0..l.n {
                 x[l.q(t, i)] = traj.q_at(t)[i];
-                x[l.v(t, i)] = traj.v_at(t)[i];
-                x[l.a(t, i)] = traj.a_at(t)[i];
+                x[l.v(t, i)] = traj.v_at(t)[i] * dt;
+                x[l.a(t, i)] = traj.a_at(t)[i] * dt * dt;
                 if t < l.h {
-                    x[l.j(t, i)] = traj.j_at(t)[i];
+                    x[l.j(t, i)] = traj.j_at(t)[i] * dt * dt * dt;
                 }
             }
         }
         x
     }
 
-    /// The trajectory of the jerks in `x`, integrated exactly from the start state.
+    /// The trajectory of the jerks in `x` (unscaled: j = ĵ / h³), integrated exactly from the
+    /// start state.
     fn unpack(&self, x: &[f64], dt: f64) -> Trajectory {
         let l = &self.layout;
+        let s3 = dt * dt * dt;
         let j = (0..l.h)
             .flat_map(|t| (0..l.n).map(move |i| (t, i)))
-            .map(|(t, i)| x[l.j(t, i)])
+            .map(|(t, i)| x[l.j(t, i)] / s3)
             .collect();
         let zeros = vec![0.0; l.n];
         Trajectory::from_jerk(self.problem.start(), &zeros, &zeros, j, dt)
@@ -237,7 +252,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             self.problem.goal(),
             x_ref,
             trust,
-            if trust_velocity { dt } else { 0.0 },
+            dt,
+            trust_velocity,
             &rhs,
             &mut lo,
             &mut hi,
