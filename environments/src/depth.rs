@@ -1,0 +1,510 @@
+//! Depth images: a pinhole camera, depth → height map, 16-bit millimetre PNG I/O, and a ray-cast
+//! depth renderer for known boxes in a bin.
+//!
+//! # Camera conventions
+//!
+//! Pinhole, no distortion. The camera frame has **z along the viewing direction, x to the right
+//! of the image and y down the image** (the OpenCV / ROS optical-frame convention). Pixel `(u, v)`
+//! is column `u ∈ [0, width)`, row `v ∈ [0, height)`; images are row-major (`index = v·width + u`).
+//! Integer pixel coordinates are pixel centres, so the ray of pixel `(u, v)` passes through
+//! camera-frame point `((u − cx)/fx, (v − cy)/fy, 1)`.
+//!
+//! Depth values are **z-depth** (the camera-frame z of the surface point, as RealSense and Kinect
+//! report), not the length of the ray. A value of 0, a negative value, NaN or ±∞ marks an
+//! invalid pixel (no return), as real depth cameras write.
+
+use std::io::{Read, Write};
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use ndarray::Array2;
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy};
+use parry3d_f64::query::{Ray, RayCast};
+use parry3d_f64::shape::{Cuboid, Shape};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check_finite, EnvError};
+use crate::heightmap::{GridSpec, HeightMap};
+use crate::scene::{validate_boxes, Bin, BoxObject};
+
+/// A pinhole depth camera (see the [module docs](self) for its frame and pixel conventions).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Image width (pixels).
+    pub width: usize,
+    /// Image height (pixels).
+    pub height: usize,
+    /// Focal length along x (pixels).
+    pub fx: f64,
+    /// Focal length along y (pixels).
+    pub fy: f64,
+    /// Principal point x (pixels).
+    pub cx: f64,
+    /// Principal point y (pixels).
+    pub cy: f64,
+    /// World-from-camera pose (camera frame: z forward, x right, y down).
+    pub pose_world_camera: Isometry3<f64>,
+}
+
+impl Camera {
+    /// The default workcell camera (DESIGN §5): 640 × 480, fx = fy = 390, cx = 320, cy = 240,
+    /// looking straight down from 1.0 m above the rim over the bin centre. Image right is world
+    /// +y (the bin's long side) and image down is world +x.
+    pub fn overhead(bin: &Bin) -> Self {
+        let [x, y, _] = bin.center_bottom;
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+            Vector3::y(),
+            Vector3::x(),
+            -Vector3::z(),
+        ]));
+        Camera {
+            width: 640,
+            height: 480,
+            fx: 390.0,
+            fy: 390.0,
+            cx: 320.0,
+            cy: 240.0,
+            pose_world_camera: Isometry3::from_parts(
+                Translation3::new(x, y, bin.rim_z() + 1.0),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            ),
+        }
+    }
+
+    /// Checks sizes (> 0), intrinsics (finite; focal lengths > 0) and the pose (finite).
+    pub fn validate(&self) -> Result<(), EnvError> {
+        if self.width == 0 || self.height == 0 {
+            return Err(EnvError::field(
+                "camera.width/height",
+                format!("must be ≥ 1 pixel, got {} × {}", self.width, self.height),
+            ));
+        }
+        for (name, v) in [("camera.fx", self.fx), ("camera.fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EnvError::field(
+                    name,
+                    format!("focal length must be finite and > 0 pixels, got {v}"),
+                ));
+            }
+        }
+        check_finite("camera.cx", &[self.cx])?;
+        check_finite("camera.cy", &[self.cy])?;
+        let p = &self.pose_world_camera;
+        check_finite(
+            "camera.pose_world_camera",
+            &[
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.i,
+                p.rotation.j,
+                p.rotation.k,
+                p.rotation.w,
+            ],
+        )?;
+        Ok(())
+    }
+
+    /// Unnormalised camera-frame ray direction through pixel `(u, v)`, with z = 1 (so a ray
+    /// parameter equals z-depth).
+    pub fn pixel_direction(&self, u: f64, v: f64) -> Vector3<f64> {
+        Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0)
+    }
+
+    /// World point of pixel `(u, v)` at z-depth `depth` (m).
+    pub fn unproject(&self, u: f64, v: f64, depth: f64) -> Point3<f64> {
+        self.pose_world_camera * Point3::from(self.pixel_direction(u, v) * depth)
+    }
+
+    /// Projects a world point: `Some((u, v, z_depth))` for points in front of the camera.
+    pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        let pc = self.pose_world_camera.inverse_transform_point(p);
+        (pc.z > 0.0).then(|| {
+            (
+                self.fx * pc.x / pc.z + self.cx,
+                self.fy * pc.y / pc.z + self.cy,
+                pc.z,
+            )
+        })
+    }
+}
+
+/// A depth sample type accepted by [`HeightMap::from_depth`]: `f64` and `f32` are metres, `u16`
+/// is millimetres (the raw format of 16-bit depth PNGs).
+pub trait DepthSample: Copy {
+    /// The value in metres (invalid values map to 0, NaN or a negative number).
+    fn metres(self) -> f64;
+}
+impl DepthSample for f64 {
+    fn metres(self) -> f64 {
+        self
+    }
+}
+impl DepthSample for f32 {
+    fn metres(self) -> f64 {
+        self as f64
+    }
+}
+impl DepthSample for u16 {
+    fn metres(self) -> f64 {
+        self as f64 * 1e-3
+    }
+}
+
+/// What to do with an invalid depth pixel (0, negative, NaN, ±∞, or outside
+/// `[DepthSettings::min_depth, DepthSettings::max_depth]`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InvalidDepthPolicy {
+    /// Ignore the pixel (it contributes no point). Cells left without any point are then filled
+    /// per [`EmptyCellPolicy`]. (default)
+    #[default]
+    Skip,
+    /// Fail with [`EnvError::InvalidDepthPixel`] on the first invalid pixel.
+    Error,
+}
+
+/// What height to give a cell that received no valid depth point (occlusion, invalid pixels).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EmptyCellPolicy {
+    /// The maximum of its filled 8-neighbours, repeated until every cell is filled (conservative:
+    /// holes next to tall objects, typically shadows at box edges, are assumed as tall). Fails
+    /// with [`EnvError::NoDepthData`] when no cell received a point. (default)
+    #[default]
+    NeighbourMax,
+    /// The grid's floor height.
+    Floor,
+    /// A fixed absolute height (m).
+    Value(f64),
+    /// Fail with [`EnvError::NoDepthData`].
+    Error,
+}
+
+/// Settings of [`HeightMap::from_depth`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DepthSettings {
+    /// Invalid-pixel policy (default: `Skip`).
+    pub invalid: InvalidDepthPolicy,
+    /// Empty-cell policy (default: `NeighbourMax`).
+    pub empty_cells: EmptyCellPolicy,
+    /// Depths below this (m) are invalid (default: 0.0, i.e. only non-positive depths).
+    pub min_depth: f64,
+    /// Depths above this (m) are invalid (default: +∞).
+    pub max_depth: f64,
+    /// Clamp every column top (filled cells included) to at least the floor height, absorbing
+    /// noise below the floor (default: true).
+    pub clamp_to_floor: bool,
+}
+
+impl Default for DepthSettings {
+    fn default() -> Self {
+        DepthSettings {
+            invalid: InvalidDepthPolicy::Skip,
+            empty_cells: EmptyCellPolicy::NeighbourMax,
+            min_depth: 0.0,
+            max_depth: f64::INFINITY,
+            clamp_to_floor: true,
+        }
+    }
+}
+
+impl DepthSettings {
+    /// Checks the depth range (`0 ≤ min_depth < max_depth`, `min_depth` finite) and a finite
+    /// `EmptyCellPolicy::Value`.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        if !(self.min_depth.is_finite() && self.min_depth >= 0.0) {
+            return Err(EnvError::field(
+                "depth.min_depth",
+                format!("must be finite and ≥ 0 m, got {}", self.min_depth),
+            ));
+        }
+        if !(self.max_depth > self.min_depth) {
+            return Err(EnvError::field(
+                "depth.max_depth",
+                format!(
+                    "must be > min_depth = {} m, got {}",
+                    self.min_depth, self.max_depth
+                ),
+            ));
+        }
+        if let EmptyCellPolicy::Value(z) = self.empty_cells {
+            check_finite("depth.empty_cells.value", &[z])?;
+        }
+        Ok(())
+    }
+}
+
+impl HeightMap {
+    /// A height map from a depth image: every valid pixel is unprojected to a world point and each
+    /// cell takes the maximum z of the points that fall into it (so binning directly into a coarse
+    /// grid equals max-pooling a fine one). Points outside the grid are ignored.
+    ///
+    /// `depth` is row-major with `camera.width × camera.height` samples (metres for `f64`/`f32`,
+    /// millimetres for `u16`). Invalid pixels and empty cells follow `settings`.
+    ///
+    /// Errors: a wrong image size, an invalid camera or grid, an invalid pixel under
+    /// [`InvalidDepthPolicy::Error`], or no data as described in [`EmptyCellPolicy`].
+    pub fn from_depth<D: DepthSample>(
+        depth: &[D],
+        camera: &Camera,
+        spec: &GridSpec,
+        settings: &DepthSettings,
+    ) -> Result<Self, EnvError> {
+        camera.validate()?;
+        spec.validate()?;
+        settings.validate()?;
+        let expected = camera.width * camera.height;
+        if depth.len() != expected {
+            return Err(EnvError::DepthImageSize {
+                got: depth.len(),
+                expected,
+                width: camera.width,
+                height: camera.height,
+            });
+        }
+        let mut heights = Array2::from_elem((spec.rows, spec.cols), f64::NEG_INFINITY);
+        for v in 0..camera.height {
+            for u in 0..camera.width {
+                let d = depth[v * camera.width + u].metres();
+                let valid =
+                    d.is_finite() && d > 0.0 && d >= settings.min_depth && d <= settings.max_depth;
+                if !valid {
+                    if settings.invalid == InvalidDepthPolicy::Error {
+                        return Err(EnvError::InvalidDepthPixel { u, v, value: d });
+                    }
+                    continue;
+                }
+                let p = camera.unproject(u as f64, v as f64, d);
+                if let Some(cell) = spec.cell_of(p.x, p.y) {
+                    let h = &mut heights[cell];
+                    if p.z > *h {
+                        *h = p.z;
+                    }
+                }
+            }
+        }
+        fill_empty_cells(&mut heights, spec, settings.empty_cells)?;
+        if settings.clamp_to_floor {
+            heights.mapv_inplace(|h| h.max(spec.floor_z));
+        }
+        HeightMap::new(*spec, heights)
+    }
+}
+
+/// Fills cells still at −∞ according to `policy`.
+fn fill_empty_cells(
+    heights: &mut Array2<f64>,
+    spec: &GridSpec,
+    policy: EmptyCellPolicy,
+) -> Result<(), EnvError> {
+    let empty = heights.iter().filter(|h| !h.is_finite()).count();
+    if empty == 0 {
+        return Ok(());
+    }
+    match policy {
+        EmptyCellPolicy::Floor => {
+            heights.mapv_inplace(|h| if h.is_finite() { h } else { spec.floor_z })
+        }
+        EmptyCellPolicy::Value(z) => heights.mapv_inplace(|h| if h.is_finite() { h } else { z }),
+        EmptyCellPolicy::Error => {
+            let ((r, c), _) = heights
+                .indexed_iter()
+                .find(|(_, h)| !h.is_finite())
+                .unwrap_or(((0, 0), &0.0));
+            return Err(EnvError::NoDepthData {
+                reason: format!(
+                    "{empty} height-map cell(s) received no valid depth point, the first is ({r}, {c}); \
+                     use EmptyCellPolicy::NeighbourMax or Floor to fill them"
+                ),
+            });
+        }
+        EmptyCellPolicy::NeighbourMax => {
+            if empty == heights.len() {
+                return Err(EnvError::NoDepthData {
+                    reason:
+                        "no valid depth point fell inside the height-map grid; check the camera \
+                             pose and the grid origin"
+                            .into(),
+                });
+            }
+            let (rows, cols) = heights.dim();
+            let mut next = heights.clone();
+            loop {
+                let mut changed = false;
+                for r in 0..rows {
+                    for c in 0..cols {
+                        if heights[(r, c)].is_finite() {
+                            continue;
+                        }
+                        let mut m = f64::NEG_INFINITY;
+                        for rr in r.saturating_sub(1)..(r + 2).min(rows) {
+                            for cc in c.saturating_sub(1)..(c + 2).min(cols) {
+                                m = m.max(heights[(rr, cc)]);
+                            }
+                        }
+                        if m.is_finite() {
+                            next[(r, c)] = m;
+                            changed = true;
+                        }
+                    }
+                }
+                heights.assign(&next);
+                if !changed {
+                    break;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads a 16-bit greyscale PNG of depth in millimetres (0 = invalid). Returns
+/// `(width, height, depth_in_metres)`, row-major; invalid pixels are returned as 0.0.
+pub fn read_depth_png_mm<R: Read>(reader: R) -> Result<(usize, usize, Vec<f64>), EnvError> {
+    let decoder = png::Decoder::new(reader);
+    let mut reader = decoder.read_info().map_err(|e| EnvError::Png {
+        reason: e.to_string(),
+    })?;
+    let info = reader.info();
+    if info.bit_depth != png::BitDepth::Sixteen || info.color_type != png::ColorType::Grayscale {
+        return Err(EnvError::Png {
+            reason: format!(
+                "expected 16-bit greyscale (millimetres), got {:?} {:?}",
+                info.bit_depth, info.color_type
+            ),
+        });
+    }
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut buf = vec![0u8; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).map_err(|e| EnvError::Png {
+        reason: e.to_string(),
+    })?;
+    let line = frame.line_size;
+    let mut out = Vec::with_capacity(w * h);
+    for v in 0..h {
+        let row = &buf[v * line..v * line + 2 * w];
+        out.extend(
+            row.chunks_exact(2)
+                .map(|b| u16::from_be_bytes([b[0], b[1]]).metres()),
+        );
+    }
+    Ok((w, h, out))
+}
+
+/// Reads a 16-bit millimetre depth PNG from a file (see [`read_depth_png_mm`]).
+pub fn read_depth_png_mm_file(path: &Path) -> Result<(usize, usize, Vec<f64>), EnvError> {
+    let f = std::fs::File::open(path).map_err(|source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_depth_png_mm(std::io::BufReader::new(f))
+}
+
+/// Writes depth in metres as a 16-bit greyscale PNG in millimetres (rounded to the nearest mm).
+/// Invalid depths (0, negative, non-finite) and depths beyond 65.535 m are written as 0 (invalid).
+pub fn write_depth_png_mm<W: Write>(
+    writer: W,
+    width: usize,
+    height: usize,
+    depth_m: &[f64],
+) -> Result<(), EnvError> {
+    if depth_m.len() != width * height || width == 0 || height == 0 {
+        return Err(EnvError::DepthImageSize {
+            got: depth_m.len(),
+            expected: width * height,
+            width,
+            height,
+        });
+    }
+    let (w32, h32) = (
+        u32::try_from(width).map_err(|_| EnvError::Png {
+            reason: "width too large".into(),
+        })?,
+        u32::try_from(height).map_err(|_| EnvError::Png {
+            reason: "height too large".into(),
+        })?,
+    );
+    let mut enc = png::Encoder::new(writer, w32, h32);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    let mut wr = enc.write_header().map_err(|e| EnvError::Png {
+        reason: e.to_string(),
+    })?;
+    let mut bytes = Vec::with_capacity(2 * depth_m.len());
+    for &d in depth_m {
+        let mm = d * 1000.0;
+        let v: u16 = if d.is_finite() && d > 0.0 && mm.round() <= u16::MAX as f64 {
+            mm.round() as u16
+        } else {
+            0
+        };
+        bytes.extend_from_slice(&v.to_be_bytes());
+    }
+    wr.write_image_data(&bytes).map_err(|e| EnvError::Png {
+        reason: e.to_string(),
+    })?;
+    wr.finish().map_err(|e| EnvError::Png {
+        reason: e.to_string(),
+    })
+}
+
+/// Writes a 16-bit millimetre depth PNG to a file (see [`write_depth_png_mm`]).
+pub fn write_depth_png_mm_file(
+    path: &Path,
+    width: usize,
+    height: usize,
+    depth_m: &[f64],
+) -> Result<(), EnvError> {
+    let f = std::fs::File::create(path).map_err(|source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    write_depth_png_mm(std::io::BufWriter::new(f), width, height, depth_m)
+}
+
+/// Renders the z-depth image (metres, row-major, `camera.width × camera.height`) of `boxes` and,
+/// when given, the bin's floor slab and walls, by casting one ray per pixel (parry ray casts
+/// through a BVH). Pixels whose ray hits nothing are 0.0 (invalid, as a real camera reports).
+///
+/// Errors on an invalid camera, bin or box.
+pub fn render_depth(
+    boxes: &[BoxObject],
+    bin: Option<&Bin>,
+    camera: &Camera,
+) -> Result<Vec<f64>, EnvError> {
+    camera.validate()?;
+    validate_boxes(boxes)?;
+    let mut shapes: Vec<(Isometry3<f64>, Cuboid)> =
+        boxes.iter().map(|b| (b.pose(), b.cuboid())).collect();
+    if let Some(bin) = bin {
+        bin.validate()?;
+        shapes.extend(bin.cuboids());
+    }
+    let mut out = vec![0.0; camera.width * camera.height];
+    if shapes.is_empty() {
+        return Ok(out);
+    }
+    let aabbs: Vec<Aabb> = shapes.iter().map(|(p, s)| s.compute_aabb(p)).collect();
+    let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
+    let origin = Point3::from(camera.pose_world_camera.translation.vector);
+    let rot = camera.pose_world_camera.rotation;
+    for v in 0..camera.height {
+        for u in 0..camera.width {
+            let dir = rot * camera.pixel_direction(u as f64, v as f64);
+            let ray = Ray::new(origin, dir);
+            let hit = bvh.cast_ray(&ray, f64::MAX, |i, best| {
+                shapes
+                    .get(i as usize)
+                    .and_then(|(p, s)| s.cast_ray(p, &ray, best, true))
+            });
+            if let Some((_, toi)) = hit {
+                // The direction has camera-frame z = 1, so the ray parameter is the z-depth.
+                out[v * camera.width + u] = toi;
+            }
+        }
+    }
+    Ok(out)
+}
