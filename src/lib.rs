@@ -29,6 +29,7 @@
 //! Units are SI (m, rad, s); the world frame is the robot's `base_link` frame, z up; quaternions
 //! are written `[x, y, z, w]`.
 
+pub mod baselines;
 pub mod cli;
 mod error;
 mod plan_error;

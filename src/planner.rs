@@ -24,6 +24,10 @@ pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
     }
 }
 
+/// The reported clearance is exact below this distance (m) and capped at it above (queries
+/// look no farther, which keeps the final dense check cheap).
+pub const CLEARANCE_HORIZON: f64 = 0.1;
+
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -84,7 +88,7 @@ pub struct PlanMetrics {
     /// Durations tried, in order.
     pub trials: Vec<Trial>,
     /// Smallest distance between the (uninflated) robot capsules and the environment over the
-    /// densely sampled result, m (`None` without a result).
+    /// densely sampled result, m, capped at [`CLEARANCE_HORIZON`] (`None` without a result).
     pub min_clearance: Option<f64>,
     /// The warm starter's name.
     pub warm_start: String,
@@ -265,7 +269,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             }
         };
         let tol = settings.acceptance_tolerance;
-        if sqp.model().config_distance(problem.start(), 1.0)? < -tol {
+        if sqp.model().config_distance(problem.start(), 0.05)? < -tol {
             return Ok(finish(
                 PlanStatus::StartInCollision,
                 None,
@@ -274,7 +278,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 None,
             ));
         }
-        if sqp.model().config_distance(problem.goal(), 1.0)? < -tol {
+        if sqp.model().config_distance(problem.goal(), 0.05)? < -tol {
             return Ok(finish(
                 PlanStatus::GoalInCollision,
                 None,
@@ -386,10 +390,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 }
             }
         }
-        let clearance =
-            sqp.model()
-                .min_distance_dense(&best, settings.verify_samples_per_segment, 1.0)?
-                + settings.inflation;
+        let clearance = sqp.model().min_distance_dense(
+            &best,
+            settings.verify_samples_per_segment,
+            CLEARANCE_HORIZON,
+        )? + settings.inflation;
         Ok(finish(
             PlanStatus::Solved,
             Some(best),

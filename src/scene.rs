@@ -326,7 +326,7 @@ pub fn prepare_pick(
             samples: 1,
         };
         let d = model
-            .config_distance(&start, 1.0)
+            .config_distance(&start, 0.05)
             .map_err(|e| BompError::invalid("grasp", e.to_string()))?;
         if d < -settings.tolerance {
             reasons.push(format!(

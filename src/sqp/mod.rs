@@ -457,7 +457,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         }
         let d =
             self.model
-                .min_distance_dense(traj, self.settings.verify_samples_per_segment, 1.0)?;
+                .min_distance_dense(traj, self.settings.verify_samples_per_segment, 1e-3)?;
         Ok(d >= -self.settings.acceptance_tolerance)
     }
 }

@@ -1,0 +1,706 @@
+//! The baselines of the paper's §V, "Experiments": Up-Over-Down and a parallel RRT*, each
+//! followed by a time parameterization.
+//!
+//! - [`up_over_down`]: the industry-standard motion as the paper runs it — a two-stage "up"
+//!   (the end effector straight up as far as kinematically possible, then the box straight up
+//!   while pitching 22.5° back), "over" the wall to above the drop-off, "down" to the drop-off;
+//!   Cartesian segments turned into joint paths by inverse kinematics on the continuous branch,
+//!   checked for collision at every step.
+//! - [`rrt_star`]: an asymptotically optimal RRT* minimizing joint-space path length (the paper
+//!   used MPT's PRRT*), with parallel edge validation, goal biasing, a time budget, shortcutting.
+//! - Time parameterization of the resulting joint paths: [`Totg`] (Kunz & Stilman 2012, the
+//!   default of MoveIt: minimum time under velocity and acceleration limits, not jerk-limited)
+//!   or [`RuckigSegments`] (a jerk-limited rest-to-rest motion per waypoint pair, stopping at
+//!   every waypoint). Both implement [`TimedTrajectory`].
+//!
+//! Every baseline uses the planner's own collision model: the tool and grasped-box capsules
+//! ([`Pick::capsules`](crate::scene::Pick)) inflated by 1 cm, against the environment, through
+//! [`CollisionModel::config_distance`], with the planner's 1 cm acceptance tolerance
+//! ([`CollisionSettings`]). The timed trajectory is verified densely with the same model before
+//! a baseline reports [`BaselineStatus::Solved`].
+//!
+//! Outcomes are statuses ([`BaselineStatus`], inside a [`BaselineResult`]); errors
+//! ([`BaselineError`]) are for bad input: NaN, wrong lengths, invalid settings.
+
+use std::time::Instant;
+
+use bomp_environments::CollisionEnv;
+use bomp_robots::{AttachedCapsule, JointLimits, Robot, RobotError};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::sqp::CollisionModel;
+
+pub mod rrt;
+pub mod ruckig_segments;
+pub mod totg;
+pub mod uod;
+
+pub use rrt::{rrt_star, rrt_star_between, RrtDetails, RrtSettings};
+pub use ruckig_segments::RuckigSegments;
+pub use totg::{PathPoint, PhasePiece, Totg, TotgSettings};
+pub use uod::{up_over_down, UodDetails, UodFailure, UodSettings, UodStage};
+
+/// Why a baseline could not be run at all: bad input or a broken setup (an outcome such as "no
+/// path" is a [`BaselineStatus`], not an error).
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum BaselineError {
+    /// An input (waypoints, limits, settings, start or goal) is invalid.
+    #[error("invalid {what}: {message}")]
+    Invalid {
+        /// Which input.
+        what: String,
+        /// What is wrong and what is expected.
+        message: String,
+    },
+    /// A robot or collision query failed on a configuration the baseline produced (a NaN
+    /// appeared; a bug or a broken robot model).
+    #[error("numerical failure in a baseline: {message}")]
+    Numerical {
+        /// What failed.
+        message: String,
+    },
+    /// The jerk-limited time parameterization (rsruckig) rejected a segment.
+    #[error("the jerk-limited time parameterization failed: {message}")]
+    Ruckig {
+        /// rsruckig's message.
+        message: String,
+    },
+}
+
+impl BaselineError {
+    /// An [`BaselineError::Invalid`] from anything printable.
+    pub fn invalid(what: impl Into<String>, message: impl Into<String>) -> Self {
+        BaselineError::Invalid {
+            what: what.into(),
+            message: message.into(),
+        }
+    }
+    pub(crate) fn numerical(message: impl std::fmt::Display) -> Self {
+        BaselineError::Numerical {
+            message: message.to_string(),
+        }
+    }
+}
+
+impl From<RobotError> for BaselineError {
+    fn from(e: RobotError) -> Self {
+        BaselineError::numerical(e)
+    }
+}
+
+impl From<crate::PlanError> for BaselineError {
+    fn from(e: crate::PlanError) -> Self {
+        BaselineError::numerical(e)
+    }
+}
+
+/// Joint state at one instant of a timed trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimedState {
+    /// Time from the start, s.
+    pub time: f64,
+    /// Positions, rad.
+    pub q: Vec<f64>,
+    /// Velocities, rad/s.
+    pub v: Vec<f64>,
+    /// Accelerations, rad/s².
+    pub a: Vec<f64>,
+}
+
+/// A joint trajectory that can be evaluated at any time: the common output of the time
+/// parameterizations ([`Totg`], [`RuckigSegments`], [`BaselineTrajectory`]).
+pub trait TimedTrajectory {
+    /// Number of joints.
+    fn dof(&self) -> usize;
+    /// Total duration, s.
+    fn duration(&self) -> f64;
+    /// Writes positions (rad), velocities (rad/s) and accelerations (rad/s²) at `time` (s,
+    /// clamped to `[0, duration]`) into `q`, `v`, `a` (each `dof()` long; only the first
+    /// `min(len, dof())` entries of a shorter slice are written).
+    fn state_into(&self, time: f64, q: &mut [f64], v: &mut [f64], a: &mut [f64]);
+
+    /// The state at `time` (s, clamped to `[0, duration]`).
+    fn state_at(&self, time: f64) -> TimedState {
+        let n = self.dof();
+        let t = if time.is_nan() {
+            0.0
+        } else {
+            time.clamp(0.0, self.duration())
+        };
+        let mut s = TimedState {
+            time: t,
+            q: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+        };
+        self.state_into(t, &mut s.q, &mut s.v, &mut s.a);
+        s
+    }
+
+    /// Samples every `period` s from 0; the end state is always the last sample. A period that
+    /// is not finite and positive gives the start and end states only.
+    fn sample(&self, period: f64) -> Vec<TimedState> {
+        let d = self.duration();
+        if !(period.is_finite() && period > 0.0) {
+            return vec![self.state_at(0.0), self.state_at(d)];
+        }
+        let count = (d / period).floor() as usize;
+        let mut out: Vec<TimedState> = (0..=count)
+            .map(|k| self.state_at(k as f64 * period))
+            .collect();
+        if d - count as f64 * period > 1e-12 {
+            out.push(self.state_at(d));
+        }
+        out
+    }
+}
+
+impl<T: TimedTrajectory + ?Sized> TimedTrajectory for &T {
+    fn dof(&self) -> usize {
+        (**self).dof()
+    }
+    fn duration(&self) -> f64 {
+        (**self).duration()
+    }
+    fn state_into(&self, time: f64, q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+        (**self).state_into(time, q, v, a)
+    }
+}
+
+/// The largest jerk (rad/s³) of a trajectory, from finite differences of its acceleration
+/// sampled every `period` s: `max_i max_k |a_i(t_{k+1}) − a_i(t_k)| / period`.
+///
+/// The robot rests before `t = 0` and after the end, so the jump from rest to the first
+/// acceleration (and from the last one back to rest) counts: a trajectory that starts at full
+/// acceleration, like [`Totg`], has a jerk of about `a_max / period` there. Samples are at
+/// `k·period`, `k = 0..=⌊duration/period⌋`, plus the end state; the value depends on `period`
+/// (use the controller period: 8 ms for the UR5 CB3). Returns NaN for a period that is not
+/// finite and positive.
+pub fn max_jerk_fd(traj: &dyn TimedTrajectory, period: f64) -> f64 {
+    if !(period.is_finite() && period > 0.0) {
+        return f64::NAN;
+    }
+    let n = traj.dof();
+    let d = traj.duration();
+    let count = (d / period).floor() as usize;
+    let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut prev = vec![0.0; n];
+    let mut jerk: f64 = 0.0;
+    let mut times: Vec<f64> = (0..=count).map(|k| k as f64 * period).collect();
+    if d - count as f64 * period > 1e-12 {
+        times.push(d);
+    }
+    for &t in &times {
+        traj.state_into(t, &mut q, &mut v, &mut a);
+        for i in 0..n {
+            jerk = jerk.max((a[i] - prev[i]).abs() / period);
+        }
+        prev.copy_from_slice(&a);
+    }
+    // back to rest after the end
+    for p in &prev {
+        jerk = jerk.max(p.abs() / period);
+    }
+    jerk
+}
+
+/// A timed trajectory produced by a baseline: TOTG or the jerk-limited per-segment variant.
+#[derive(Clone, Debug)]
+pub enum BaselineTrajectory {
+    /// Time-optimal path parameterization ([`Totg`]).
+    Totg(Totg),
+    /// Jerk-limited rest-to-rest motions between waypoints ([`RuckigSegments`]).
+    Ruckig(RuckigSegments),
+}
+
+impl TimedTrajectory for BaselineTrajectory {
+    fn dof(&self) -> usize {
+        match self {
+            BaselineTrajectory::Totg(t) => t.dof(),
+            BaselineTrajectory::Ruckig(t) => t.dof(),
+        }
+    }
+    fn duration(&self) -> f64 {
+        match self {
+            BaselineTrajectory::Totg(t) => t.duration(),
+            BaselineTrajectory::Ruckig(t) => t.duration(),
+        }
+    }
+    fn state_into(&self, time: f64, q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+        match self {
+            BaselineTrajectory::Totg(t) => t.state_into(time, q, v, a),
+            BaselineTrajectory::Ruckig(t) => t.state_into(time, q, v, a),
+        }
+    }
+}
+
+/// Which time parameterization a baseline applies to its joint path.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Timing {
+    /// [`Totg`]: blended path, minimum time under velocity and acceleration limits (default).
+    #[default]
+    Totg,
+    /// [`RuckigSegments`]: a jerk-limited rest-to-rest motion per waypoint pair.
+    Ruckig,
+}
+
+/// How a baseline times its path and checks the timed result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimingSettings {
+    /// The time parameterization (default: `totg`).
+    pub method: Timing,
+    /// TOTG's settings (default: [`TotgSettings::default`], 0.1 rad blend deviation).
+    pub totg: TotgSettings,
+    /// When the blended TOTG trajectory collides, how many times to halve `max_deviation` and
+    /// retry before a last try with no blends (stopping at every waypoint, exactly on the
+    /// validated path) (default: 3).
+    pub deviation_retries: usize,
+    /// Largest joint motion between two configurations of the dense collision check of the
+    /// timed trajectory, rad (max norm) (default: 0.02).
+    pub check_resolution: f64,
+    /// Sample period of the finite-difference jerk of [`BaselineResult::max_jerk`], s
+    /// (default: 0.008, the UR5 CB3 controller period).
+    pub jerk_period: f64,
+}
+
+impl Default for TimingSettings {
+    fn default() -> Self {
+        Self {
+            method: Timing::Totg,
+            totg: TotgSettings::default(),
+            deviation_retries: 3,
+            check_resolution: 0.02,
+            jerk_period: 0.008,
+        }
+    }
+}
+
+impl TimingSettings {
+    /// Checks every field (finite, positive where a period or resolution).
+    pub fn validate(&self) -> Result<(), BaselineError> {
+        self.totg.validate()?;
+        positive("timing.check_resolution", self.check_resolution)?;
+        positive("timing.jerk_period", self.jerk_period)?;
+        Ok(())
+    }
+}
+
+/// The collision model of the baselines: the planner's capsule inflation and acceptance
+/// tolerance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CollisionSettings {
+    /// Radius added to every tool and box capsule, m (default: 0.01, the planner's).
+    pub inflation: f64,
+    /// A configuration is accepted when its inflated signed distance is ≥ −tolerance, m
+    /// (default: 0.01, the planner's; with the default inflation the real capsules must not
+    /// penetrate).
+    pub tolerance: f64,
+}
+
+impl Default for CollisionSettings {
+    fn default() -> Self {
+        Self {
+            inflation: 0.01,
+            tolerance: 0.01,
+        }
+    }
+}
+
+impl CollisionSettings {
+    /// Checks that both values are finite and ≥ 0.
+    pub fn validate(&self) -> Result<(), BaselineError> {
+        non_negative("collision.inflation", self.inflation)?;
+        non_negative("collision.tolerance", self.tolerance)?;
+        Ok(())
+    }
+}
+
+/// The outcome of a baseline.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum BaselineStatus {
+    /// A collision-free timed trajectory was found.
+    Solved,
+    /// The start configuration is in collision (inflated signed distance, m).
+    StartInCollision {
+        /// Inflated signed distance at the start, m.
+        clearance: f64,
+    },
+    /// The goal configuration is in collision.
+    GoalInCollision {
+        /// Inflated signed distance at the goal, m.
+        clearance: f64,
+    },
+    /// Up-Over-Down could not build its path.
+    UpOverDown(UodFailure),
+    /// The sampling-based planner found no path within its budget.
+    NoPathFound {
+        /// Iterations run.
+        iterations: usize,
+        /// Tree nodes.
+        nodes: usize,
+        /// Time spent, s.
+        elapsed_s: f64,
+    },
+    /// The path is collision-free at its waypoints and edges, but every timed version of it
+    /// (after the blend-deviation retries) comes closer than the tolerance.
+    TrajectoryInCollision {
+        /// Smallest inflated signed distance along the last timed trajectory tried, m.
+        clearance: f64,
+        /// When it occurs, s.
+        time: f64,
+    },
+}
+
+impl BaselineStatus {
+    /// True for [`BaselineStatus::Solved`].
+    pub fn is_solved(&self) -> bool {
+        matches!(self, BaselineStatus::Solved)
+    }
+    /// A short name for tables (`"solved"`, `"start_in_collision"`, …).
+    pub fn name(&self) -> &'static str {
+        match self {
+            BaselineStatus::Solved => "solved",
+            BaselineStatus::StartInCollision { .. } => "start_in_collision",
+            BaselineStatus::GoalInCollision { .. } => "goal_in_collision",
+            BaselineStatus::UpOverDown(f) => f.name(),
+            BaselineStatus::NoPathFound { .. } => "no_path_found",
+            BaselineStatus::TrajectoryInCollision { .. } => "trajectory_in_collision",
+        }
+    }
+}
+
+impl std::fmt::Display for BaselineStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BaselineStatus::Solved => write!(f, "solved"),
+            BaselineStatus::StartInCollision { clearance } => {
+                write!(f, "the start is in collision ({clearance:.4} m)")
+            }
+            BaselineStatus::GoalInCollision { clearance } => {
+                write!(f, "the goal is in collision ({clearance:.4} m)")
+            }
+            BaselineStatus::UpOverDown(u) => write!(f, "up-over-down failed: {u}"),
+            BaselineStatus::NoPathFound {
+                iterations,
+                nodes,
+                elapsed_s,
+            } => write!(
+                f,
+                "no path found in {iterations} iterations ({nodes} nodes, {elapsed_s:.3} s)"
+            ),
+            BaselineStatus::TrajectoryInCollision { clearance, time } => write!(
+                f,
+                "the timed trajectory comes {clearance:.4} m close at t = {time:.3} s"
+            ),
+        }
+    }
+}
+
+/// Details specific to one baseline.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum BaselineDetails {
+    /// Up-Over-Down: where the stages end.
+    UpOverDown(UodDetails),
+    /// RRT*: iterations, tree size, costs.
+    Rrt(RrtDetails),
+}
+
+/// The common result of every baseline, for verification and tables.
+#[derive(Clone, Debug)]
+pub struct BaselineResult {
+    /// Which baseline (`"up-over-down"`, `"rrt*"`).
+    pub baseline: &'static str,
+    /// The outcome.
+    pub status: BaselineStatus,
+    /// The joint path (waypoints, rad) that was timed; on failure the part built so far (may be
+    /// empty).
+    pub path: Vec<Vec<f64>>,
+    /// The timed trajectory (when solved; also kept for
+    /// [`BaselineStatus::TrajectoryInCollision`] so it can be inspected).
+    pub trajectory: Option<BaselineTrajectory>,
+    /// Wall-clock time of the whole baseline call, s.
+    pub compute_s: f64,
+    /// Duration of the timed trajectory, s (`None` without one).
+    pub execution_s: Option<f64>,
+    /// Largest finite-difference jerk of the timed trajectory, rad/s³ ([`max_jerk_fd`] at
+    /// [`TimingSettings::jerk_period`]; `None` without a trajectory).
+    pub max_jerk: Option<f64>,
+    /// Smallest inflated signed distance over the dense check of the timed trajectory, m
+    /// (`None` without a trajectory).
+    pub min_clearance: Option<f64>,
+    /// The blend deviation TOTG used in the end, rad (`None` for the ruckig variant or without a
+    /// trajectory).
+    pub max_deviation_used: Option<f64>,
+    /// Baseline-specific details.
+    pub details: BaselineDetails,
+}
+
+impl BaselineResult {
+    /// True when the baseline solved the problem.
+    pub fn is_solved(&self) -> bool {
+        self.status.is_solved()
+    }
+    /// Samples the trajectory every `period` s (empty without a trajectory).
+    pub fn sample(&self, period: f64) -> Vec<TimedState> {
+        self.trajectory
+            .as_ref()
+            .map(|t| t.sample(period))
+            .unwrap_or_default()
+    }
+    /// Joint-space length of the path (sum of Euclidean segment lengths), rad.
+    pub fn path_length(&self) -> f64 {
+        path_length(&self.path)
+    }
+}
+
+/// Joint-space length of a waypoint path (sum of Euclidean segment lengths), rad.
+pub fn path_length(path: &[Vec<f64>]) -> f64 {
+    path.windows(2).map(|w| distance(&w[0], &w[1])).sum()
+}
+
+/// Euclidean distance of two configurations.
+pub(crate) fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Max-norm distance of two configurations.
+pub(crate) fn max_norm(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+pub(crate) fn positive(what: &str, x: f64) -> Result<(), BaselineError> {
+    if !(x.is_finite() && x > 0.0) {
+        return Err(BaselineError::invalid(
+            what,
+            format!("is {x}; it must be finite and > 0"),
+        ));
+    }
+    Ok(())
+}
+
+pub(crate) fn non_negative(what: &str, x: f64) -> Result<(), BaselineError> {
+    if !(x.is_finite() && x >= 0.0) {
+        return Err(BaselineError::invalid(
+            what,
+            format!("is {x}; it must be finite and >= 0"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that `q` has `dof` finite entries inside the position limits.
+pub(crate) fn check_configuration(
+    what: &str,
+    q: &[f64],
+    limits: &JointLimits,
+) -> Result<(), BaselineError> {
+    bomp_robots::check_q(q, limits.dof())
+        .map_err(|e| BaselineError::invalid(what, e.to_string()))?;
+    if !limits.contains(q, 1e-9) {
+        return Err(BaselineError::invalid(
+            what,
+            format!("configuration {q:?} lies outside the joint position limits"),
+        ));
+    }
+    Ok(())
+}
+
+/// Collision queries of the baselines: the planner's [`CollisionModel`] with a tolerance.
+pub(crate) struct Checker<'a, R: ?Sized, E: ?Sized> {
+    model: CollisionModel<'a, R, E>,
+    tolerance: f64,
+}
+
+/// How far (m) clearances are reported in results; beyond it they read as this value.
+pub(crate) const REPORT_HORIZON: f64 = 0.1;
+
+impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
+    pub(crate) fn new(
+        robot: &'a R,
+        env: &'a E,
+        capsules: &'a [AttachedCapsule],
+        settings: &CollisionSettings,
+    ) -> Self {
+        Self {
+            model: CollisionModel {
+                robot,
+                env,
+                capsules,
+                inflation: settings.inflation,
+                activation: 0.0,
+                speed_floor: 0.0,
+                samples: 1,
+            },
+            tolerance: settings.tolerance,
+        }
+    }
+
+    /// Smallest inflated signed distance at `q`, looking `horizon` m far.
+    pub(crate) fn distance(&self, q: &[f64], horizon: f64) -> Result<f64, BaselineError> {
+        Ok(self.model.config_distance(q, horizon)?)
+    }
+
+    /// Whether `q` is accepted (inflated distance ≥ −tolerance).
+    pub(crate) fn is_free(&self, q: &[f64]) -> Result<bool, BaselineError> {
+        Ok(self.distance(q, 0.0)? >= -self.tolerance)
+    }
+
+    pub(crate) fn accepts(&self, distance: f64) -> bool {
+        distance >= -self.tolerance
+    }
+
+    /// Whether the straight joint-space edge `a → b` is free at every interior point spaced at
+    /// most `resolution` rad apart (max norm); the endpoints are not checked. Points are visited
+    /// in bisection order (midpoint first) so that colliding edges are rejected early.
+    pub(crate) fn edge_free(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution: f64,
+    ) -> Result<bool, BaselineError> {
+        let steps = (max_norm(a, b) / resolution).ceil().max(1.0) as usize;
+        if steps <= 1 {
+            return Ok(true);
+        }
+        let mut q = vec![0.0; a.len()];
+        // bisection order: level by level, odd multiples of 2^-level
+        let mut stride = steps.next_power_of_two();
+        while stride > 1 {
+            let half = stride / 2;
+            let mut k = half;
+            while k < steps {
+                if k % stride != 0 {
+                    let f = k as f64 / steps as f64;
+                    for (qi, (x, y)) in q.iter_mut().zip(a.iter().zip(b)) {
+                        *qi = x + f * (y - x);
+                    }
+                    if !self.is_free(&q)? {
+                        return Ok(false);
+                    }
+                }
+                k += half;
+            }
+            stride = half;
+        }
+        Ok(true)
+    }
+
+    /// Smallest inflated signed distance (m, up to [`REPORT_HORIZON`]) along a timed
+    /// trajectory, sampled so that no joint moves more than `resolution` rad between samples
+    /// (the step is `resolution / max_speed`), and when it occurs.
+    pub(crate) fn trajectory_clearance(
+        &self,
+        traj: &dyn TimedTrajectory,
+        resolution: f64,
+        max_speed: f64,
+    ) -> Result<(f64, f64), BaselineError> {
+        let n = traj.dof();
+        let d = traj.duration();
+        let dt = resolution / max_speed.max(1e-9);
+        let count = ((d / dt).ceil() as usize).max(1);
+        let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut worst = (f64::INFINITY, 0.0);
+        for k in 0..=count {
+            let t = d * k as f64 / count as f64;
+            traj.state_into(t, &mut q, &mut v, &mut a);
+            let dist = self.distance(&q, REPORT_HORIZON)?;
+            if dist < worst.0 {
+                worst = (dist, t);
+            }
+        }
+        Ok(worst)
+    }
+}
+
+/// A timed trajectory that passed (or failed) the dense collision check.
+pub(crate) struct Timed {
+    pub(crate) trajectory: BaselineTrajectory,
+    pub(crate) clearance: f64,
+    pub(crate) clearance_time: f64,
+    pub(crate) deviation: Option<f64>,
+    pub(crate) collision_free: bool,
+}
+
+/// Times `path` with the chosen method under the robot's limits and checks the result densely;
+/// TOTG blends that collide are retried with half the deviation, then without blends.
+pub(crate) fn time_and_check<R: Robot + ?Sized, E: CollisionEnv + ?Sized>(
+    path: &[Vec<f64>],
+    limits: &JointLimits,
+    settings: &TimingSettings,
+    checker: &Checker<'_, R, E>,
+) -> Result<Timed, BaselineError> {
+    let max_speed = limits.velocity.iter().copied().fold(0.0, f64::max);
+    let check = |traj: BaselineTrajectory, deviation: Option<f64>| {
+        let (clearance, clearance_time) =
+            checker.trajectory_clearance(&traj, settings.check_resolution, max_speed)?;
+        Ok::<_, BaselineError>(Timed {
+            collision_free: checker.accepts(clearance),
+            trajectory: traj,
+            clearance,
+            clearance_time,
+            deviation,
+        })
+    };
+    match settings.method {
+        Timing::Ruckig => {
+            let traj = RuckigSegments::from_limits(path, limits)?;
+            check(BaselineTrajectory::Ruckig(traj), None)
+        }
+        Timing::Totg => {
+            let mut totg = settings.totg.clone();
+            let mut last = None;
+            for attempt in 0..=settings.deviation_retries + 1 {
+                if attempt == settings.deviation_retries + 1 {
+                    totg.max_deviation = 0.0;
+                } else if attempt > 0 {
+                    totg.max_deviation *= 0.5;
+                }
+                let traj = Totg::from_limits(path, limits, &totg)?;
+                let timed = check(BaselineTrajectory::Totg(traj), Some(totg.max_deviation))?;
+                if timed.collision_free || totg.max_deviation == 0.0 {
+                    return Ok(timed);
+                }
+                last = Some(timed);
+            }
+            // unreachable in practice: the loop's last attempt returns
+            last.ok_or_else(|| BaselineError::numerical("no time parameterization was attempted"))
+        }
+    }
+}
+
+/// Fills the trajectory fields of a result from a [`Timed`] and sets the status.
+pub(crate) fn finish(
+    result: &mut BaselineResult,
+    timed: Timed,
+    settings: &TimingSettings,
+    started: Instant,
+) {
+    result.execution_s = Some(timed.trajectory.duration());
+    result.max_jerk = Some(max_jerk_fd(&timed.trajectory, settings.jerk_period));
+    result.min_clearance = Some(timed.clearance);
+    result.max_deviation_used = timed.deviation;
+    result.status = if timed.collision_free {
+        BaselineStatus::Solved
+    } else {
+        BaselineStatus::TrajectoryInCollision {
+            clearance: timed.clearance,
+            time: timed.clearance_time,
+        }
+    };
+    result.trajectory = Some(timed.trajectory);
+    result.compute_s = started.elapsed().as_secs_f64();
+}
