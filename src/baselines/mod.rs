@@ -300,6 +300,11 @@ pub struct CollisionSettings {
     /// (default: 0.01, the planner's; with the default inflation the real capsules must not
     /// penetrate).
     pub tolerance: f64,
+    /// Clearances in results ([`BaselineResult::min_clearance`], the collision statuses) are
+    /// computed up to this distance, m: a reported value equal to it means "at least this far"
+    /// (default: 0.02; queries get slower as it grows — about 1.1 µs per configuration at
+    /// 0.02 m and 3.8 µs at 0.1 m for the default bin).
+    pub report_horizon: f64,
 }
 
 impl Default for CollisionSettings {
@@ -307,15 +312,17 @@ impl Default for CollisionSettings {
         Self {
             inflation: 0.01,
             tolerance: 0.01,
+            report_horizon: 0.02,
         }
     }
 }
 
 impl CollisionSettings {
-    /// Checks that both values are finite and ≥ 0.
+    /// Checks that every value is finite and ≥ 0.
     pub fn validate(&self) -> Result<(), BaselineError> {
         non_negative("collision.inflation", self.inflation)?;
         non_negative("collision.tolerance", self.tolerance)?;
+        non_negative("collision.report_horizon", self.report_horizon)?;
         Ok(())
     }
 }
@@ -523,10 +530,9 @@ pub(crate) fn check_configuration(
 pub(crate) struct Checker<'a, R: ?Sized, E: ?Sized> {
     model: CollisionModel<'a, R, E>,
     tolerance: f64,
+    /// How far (m) clearances are reported; beyond it they read as this value.
+    pub(crate) report_horizon: f64,
 }
-
-/// How far (m) clearances are reported in results; beyond it they read as this value.
-pub(crate) const REPORT_HORIZON: f64 = 0.1;
 
 impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
     pub(crate) fn new(
@@ -546,6 +552,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
                 samples: 1,
             },
             tolerance: settings.tolerance,
+            report_horizon: settings.report_horizon,
         }
     }
 
@@ -599,7 +606,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
         Ok(true)
     }
 
-    /// Smallest inflated signed distance (m, up to [`REPORT_HORIZON`]) along a timed
+    /// Smallest inflated signed distance (m, up to the report horizon) along a timed
     /// trajectory, sampled so that no joint moves more than `resolution` rad between samples
     /// (the step is `resolution / max_speed`), and when it occurs.
     pub(crate) fn trajectory_clearance(
@@ -617,7 +624,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
         for k in 0..=count {
             let t = d * k as f64 / count as f64;
             traj.state_into(t, &mut q, &mut v, &mut a);
-            let dist = self.distance(&q, REPORT_HORIZON)?;
+            let dist = self.distance(&q, self.report_horizon)?;
             if dist < worst.0 {
                 worst = (dist, t);
             }

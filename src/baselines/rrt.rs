@@ -40,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     finish, path_length, time_and_check, BaselineDetails, BaselineError, BaselineResult,
-    BaselineStatus, Checker, CollisionSettings, TimingSettings, REPORT_HORIZON,
+    BaselineStatus, Checker, CollisionSettings, TimingSettings,
 };
 use crate::scene::{Pick, SplitMix64};
 
@@ -297,8 +297,8 @@ where
         max_deviation_used: None,
         details: BaselineDetails::Rrt(RrtDetails::default()),
     };
-    let d_start = checker.distance(start, REPORT_HORIZON)?;
-    let d_goal = checker.distance(goal, REPORT_HORIZON)?;
+    let d_start = checker.distance(start, checker.report_horizon)?;
+    let d_goal = checker.distance(goal, checker.report_horizon)?;
     let early = if !checker.accepts(d_start) {
         Some(BaselineStatus::StartInCollision { clearance: d_start })
     } else if !checker.accepts(d_goal) {

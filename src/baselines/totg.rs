@@ -499,22 +499,25 @@ impl Totg {
                     let amax_index = arc_amax.len() / n;
                     arc_amax
                         .extend((0..n).map(|i| amax[i] - 0.75 * rho[i] * dtheta * dtheta * a_norm));
-                    let p_at = |th: f64, i: usize| -x[i] * th.sin() + y[i] * th.cos();
-                    let c_at = |th: f64, i: usize| -(x[i] * th.cos() + y[i] * th.sin()) / r;
+                    // q_i' = −x_i sin θ + y_i cos θ, q_i'' = −(x_i cos θ + y_i sin θ)/r
+                    let p_at = |(sn, cs): (f64, f64), i: usize| -x[i] * sn + y[i] * cs;
+                    let c_at = |(sn, cs): (f64, f64), i: usize| -(x[i] * cs + y[i] * sn) / r;
                     let ds = dtheta * r;
+                    let mut trig_b = 0.0_f64.sin_cos();
                     for k in 0..count {
-                        let (ta, tb) = (k as f64 * dtheta, (k + 1) as f64 * dtheta);
-                        let tm = 0.5 * (ta + tb);
+                        let trig_a = trig_b;
+                        trig_b = ((k + 1) as f64 * dtheta).sin_cos();
+                        let trig_m = ((k as f64 + 0.5) * dtheta).sin_cos();
                         let coef = arc_coef.len() / n;
                         let (mut wa_max, mut wb_max) = (f64::INFINITY, f64::INFINITY);
                         for i in 0..n {
-                            let (pa, ca, pb, cb) =
-                                (p_at(ta, i), c_at(ta, i), p_at(tb, i), c_at(tb, i));
+                            let (pa, ca) = (p_at(trig_a, i), c_at(trig_a, i));
+                            let (pb, cb) = (p_at(trig_b, i), c_at(trig_b, i));
                             arc_coef.push([pa, ca, pb, cb]);
                             let (ba, bb) = arc_velocity_bounds(
                                 [pa, ca, pb, cb],
-                                p_at(tm, i),
-                                c_at(tm, i),
+                                p_at(trig_m, i),
+                                c_at(trig_m, i),
                                 rho[i],
                                 vmax[i] * vmax[i],
                                 ds,

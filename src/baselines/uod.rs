@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     finish, max_norm, time_and_check, BaselineDetails, BaselineError, BaselineResult,
-    BaselineStatus, Checker, CollisionSettings, Timing, TimingSettings, REPORT_HORIZON,
+    BaselineStatus, Checker, CollisionSettings, Timing, TimingSettings,
 };
 use crate::scene::Pick;
 
@@ -293,7 +293,13 @@ impl<R: Robot + InverseKinematics + ?Sized, E: CollisionEnv + ?Sized> Ctx<'_, R,
         pose: &Isometry3<f64>,
         prev: &[f64],
     ) -> Result<Result<Vec<f64>, StepStop>, BaselineError> {
-        let q = match ik_continuous(self.robot, self.limits, pose, prev)? {
+        let q = match ik_continuous(
+            self.robot,
+            self.limits,
+            pose,
+            prev,
+            self.settings.max_joint_step,
+        )? {
             Ok(q) => q,
             Err(reason) => return Ok(Err(StepStop::Unreachable(reason))),
         };
@@ -301,7 +307,8 @@ impl<R: Robot + InverseKinematics + ?Sized, E: CollisionEnv + ?Sized> Ctx<'_, R,
         if jump > self.settings.max_joint_step {
             return Ok(Err(StepStop::Jump(jump)));
         }
-        let d = self.checker.distance(&q, REPORT_HORIZON)?;
+        // accept/reject only (horizon 0 is the cheapest query; penetrations are still exact)
+        let d = self.checker.distance(&q, 0.0)?;
         if !self.checker.accepts(d) {
             return Ok(Err(StepStop::Collision(d)));
         }
@@ -345,14 +352,15 @@ fn same_pose(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
 }
 
 /// The IK solution for `pose` on the branch of `prev`: [`InverseKinematics::solve_nearest`],
-/// each joint moved to its 2π-equivalent nearest `prev`; when that still jumps (a solver
-/// that compares wrapped angles may pick another branch), the nearest of all solutions after
-/// the same unwrapping. `Ok(Err(reason))` when no solution exists.
+/// each joint moved to its 2π-equivalent nearest `prev`; when that still jumps more than
+/// `max_step` (a solver that compares wrapped angles may pick another branch), the nearest of
+/// all solutions after the same unwrapping. `Ok(Err(reason))` when no solution exists.
 fn ik_continuous<R: Robot + InverseKinematics + ?Sized>(
     robot: &R,
     limits: &JointLimits,
     pose: &Isometry3<f64>,
     prev: &[f64],
+    max_step: f64,
 ) -> Result<Result<Vec<f64>, String>, BaselineError> {
     let unwrap = |q: Vec<f64>| -> Result<Vec<f64>, BaselineError> {
         let mut u = q.clone();
@@ -368,7 +376,7 @@ fn ik_continuous<R: Robot + InverseKinematics + ?Sized>(
         Err(e) => return Err(e.into()),
     };
     let d_first = max_norm(&first, prev);
-    if d_first <= 1e-3 {
+    if d_first <= max_step {
         return Ok(Ok(first));
     }
     let all = match robot.solve_all(pose) {
@@ -458,7 +466,7 @@ where
         Ok(result)
     };
 
-    let d_start = ctx.checker.distance(&pick.start, REPORT_HORIZON)?;
+    let d_start = ctx.checker.distance(&pick.start, ctx.checker.report_horizon)?;
     if !ctx.checker.accepts(d_start) {
         return fail(
             result,
@@ -466,7 +474,7 @@ where
             BaselineStatus::StartInCollision { clearance: d_start },
         );
     }
-    let d_goal = ctx.checker.distance(&pick.goal, REPORT_HORIZON)?;
+    let d_goal = ctx.checker.distance(&pick.goal, ctx.checker.report_horizon)?;
     if !ctx.checker.accepts(d_goal) {
         return fail(
             result,

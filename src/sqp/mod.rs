@@ -91,6 +91,7 @@ pub struct Sqp<'a, R: ?Sized, E: ?Sized, Q> {
     p_values: Vec<f64>,
     p_map: Vec<usize>,
     set_up: bool,
+    last_duals: Option<Vec<f64>>,
     /// Statistics accumulated over all runs.
     pub stats: SqpStats,
 }
@@ -137,6 +138,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             p_values: Vec::new(),
             p_map: Vec::new(),
             set_up: false,
+            last_duals: None,
             stats: SqpStats::default(),
         }
     }
@@ -326,7 +328,19 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     self.load_qp(dt, weight, &x, trust, have_dynamic_iterate, &lin)?;
                     let remaining = deadline.saturating_duration_since(Instant::now());
                     self.backend.set_time_limit(Some(remaining));
+                    if self.backend.capabilities().warm_start && have_dynamic_iterate {
+                        // Start the QP from the current iterate (and the last duals, when they
+                        // belong to the same pattern).
+                        let y = self
+                            .last_duals
+                            .as_deref()
+                            .filter(|y| y.len() == self.layout.num_rows());
+                        self.backend.warm_start(&x, y).map_err(PlanError::qp)?;
+                    }
                     let out = self.backend.solve().map_err(PlanError::qp)?;
+                    if out.status.is_solved() {
+                        self.last_duals = Some(out.y.clone());
+                    }
                     self.stats.qp_solves += 1;
                     self.stats.qp_time += out.solve_time.as_secs_f64();
                     if !out.status.is_solved() {
