@@ -188,13 +188,59 @@ pub fn verify(
             "the scene has no goal_q and the drop-off is unreachable",
         )),
     }
-    // 5. Capsule model, rebuilt from the scene and carved with the file's box capsules at t = 0.
     let capsules = file.capsules();
-    let pose0 = robot.tip_pose(traj.q_at(0))?;
+    let k = settings.samples_per_segment.max(1);
+    let times: Vec<f64> = (0..=h * k)
+        .map(|i| i as f64 * traj.t_step / k as f64)
+        .collect();
+    let mut qbuf = vec![0.0; n];
+    let mut vbuf = vec![0.0; n];
+    let q_at = |time: f64, q: &mut [f64]| {
+        let seg = ((time / traj.t_step).floor() as usize).min(h - 1);
+        let s = (time - seg as f64 * traj.t_step) / traj.t_step;
+        traj.eval_segment(seg, s.clamp(0.0, 1.0), &mut qbuf, &mut vbuf);
+        q.copy_from_slice(&qbuf);
+    };
+    let grasped = file.grasp.as_ref().and_then(|g| g.box_index);
+    checks.extend(collision_checks(
+        scene,
+        cell,
+        &capsules,
+        file.collision.inflation,
+        grasped,
+        &times,
+        q_at,
+        settings,
+        &format!("{k} samples per segment"),
+    )?);
+    let passed = checks.iter().all(|c| c.passed);
+    Ok(VerifyReport { checks, passed })
+}
+
+/// The capsule-model and exact-geometry checks over `times`, with `q_at(time, q)` giving the
+/// configuration. The capsule model is rebuilt from the scene and carved with the box capsules
+/// (inflated by `inflation`) at `times[0]`; the exact check uses the grasped box's cuboid.
+#[allow(clippy::too_many_arguments)]
+pub fn collision_checks(
+    scene: &Scene,
+    cell: &LoadedWorkcell,
+    capsules: &[bomp_robots::AttachedCapsule],
+    inflation: f64,
+    grasped_box: Option<usize>,
+    times: &[f64],
+    mut q_at: impl FnMut(f64, &mut [f64]),
+    settings: &VerifySettings,
+    sampling: &str,
+) -> Result<Vec<Check>, BompError> {
+    let robot = &cell.robot;
+    let n = robot.dof();
+    let mut q = vec![0.0; n];
+    q_at(times.first().copied().unwrap_or(0.0), &mut q);
+    let pose0 = robot.tip_pose(&q)?;
     let box_world: Vec<_> = capsules
         .iter()
         .filter(|c| c.role == CapsuleRole::Box)
-        .map(|c| c.to_world(&pose0, file.collision.inflation))
+        .map(|c| c.to_world(&pose0, inflation))
         .collect();
     let map = scene.height_map(30, 40)?;
     let mut env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &CapsuleModelSettings::default())
@@ -202,68 +248,179 @@ pub fn verify(
     env.carve(&box_world, 0.0);
     let exact = ExactBoxScene::new(&scene.boxes, Some(&scene.bin))
         .map_err(|e| BompError::invalid("scene", e.to_string()))?;
-    let grasped = file
-        .grasp
-        .as_ref()
-        .and_then(|g| g.box_index)
-        .and_then(|i| scene.boxes.get(i).map(|b| (i, b)));
+    let grasped = grasped_box.and_then(|i| scene.boxes.get(i).map(|b| (i, b)));
     let pose_tip_box = grasped.map(|(_, b)| pose0.inverse() * b.pose());
     let (mut d_capsule, mut d_exact) = (f64::INFINITY, f64::INFINITY);
     let (mut t_capsule, mut t_exact) = (0.0, 0.0);
-    let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
-    let k = settings.samples_per_segment.max(1);
-    for t in 0..h {
-        for s in 0..=k {
-            if s == 0 && t > 0 {
-                continue;
-            }
-            traj.eval_segment(t, s as f64 / k as f64, &mut q, &mut v);
-            let time = (t as f64 + s as f64 / k as f64) * traj.t_step;
-            let pose = robot.tip_pose(&q)?;
-            for c in &capsules {
-                if let Some(cl) = env.clearance(&c.to_world(&pose, 0.0), 1.0) {
-                    if cl.distance < d_capsule {
-                        (d_capsule, t_capsule) = (cl.distance, time);
-                    }
+    for &time in times {
+        q_at(time, &mut q);
+        let pose = robot.tip_pose(&q)?;
+        for c in capsules {
+            if let Some(cl) = env.clearance(&c.to_world(&pose, 0.0), 0.1) {
+                if cl.distance < d_capsule {
+                    (d_capsule, t_capsule) = (cl.distance, time);
                 }
             }
-            let tools: Vec<_> = capsules
-                .iter()
-                .filter(|c| c.role == CapsuleRole::Tool)
-                .map(|c| c.to_world(&pose, 0.0))
-                .collect();
-            let cuboid = pose_tip_box.map(|p| {
-                (
-                    pose * p,
-                    grasped
-                        .map(|(_, b)| b.half_extents())
-                        .unwrap_or_else(Vector3::zeros),
-                )
-            });
-            let d = exact.check(
-                &tools,
-                cuboid.as_ref().map(|(p, hx)| (p, hx)),
-                grasped.map(|(i, _)| i),
-            );
-            if d < d_exact {
-                (d_exact, t_exact) = (d, time);
-            }
+        }
+        let tools: Vec<_> = capsules
+            .iter()
+            .filter(|c| c.role == CapsuleRole::Tool)
+            .map(|c| c.to_world(&pose, 0.0))
+            .collect();
+        let cuboid = pose_tip_box.map(|p| {
+            (
+                pose * p,
+                grasped
+                    .map(|(_, b)| b.half_extents())
+                    .unwrap_or_else(Vector3::zeros),
+            )
+        });
+        let d = exact.check(
+            &tools,
+            cuboid.as_ref().map(|(p, hx)| (p, hx)),
+            grasped.map(|(i, _)| i),
+        );
+        if d < d_exact {
+            (d_exact, t_exact) = (d, time);
         }
     }
     let dt = settings.distance_tolerance;
-    checks.push(check("capsule model", d_capsule, -dt, d_capsule >= -dt, format!("smallest distance (m) of the uninflated tool and box capsules to the carved capsule height map, at t = {t_capsule:.3} s ({k} samples per segment)")));
     let exact_detail = if grasped.is_some() {
         format!("smallest distance (m) of the tool capsule and the exact grasped cuboid to the other boxes and the bin, at t = {t_exact:.3} s")
     } else {
         format!("smallest distance (m) of the tool capsule to the boxes and the bin (no grasped box recorded), at t = {t_exact:.3} s")
     };
+    Ok(vec![
+        check("capsule model", d_capsule, -dt, d_capsule >= -dt, format!("smallest distance (m) of the uninflated tool and box capsules to the carved capsule height map, at t = {t_capsule:.3} s ({sampling})")),
+        check("exact geometry", d_exact, -dt, d_exact >= -dt, exact_detail),
+    ])
+}
+
+/// Verifies any timed trajectory (a baseline's) by sampling every `period` s: position, velocity
+/// and acceleration limits at the samples, rest at both ends, the goal, and the collision checks
+/// of [`collision_checks`]. Jerk is not checked (time parameterizations such as TOTG are not
+/// jerk-limited); the benchmark reports it separately.
+#[allow(clippy::too_many_arguments)]
+pub fn verify_timed(
+    scene: &Scene,
+    traj: &dyn crate::baselines::TimedTrajectory,
+    capsules: &[bomp_robots::AttachedCapsule],
+    inflation: f64,
+    grasped_box: Option<usize>,
+    goal: &[f64],
+    cell: &LoadedWorkcell,
+    period: f64,
+    settings: &VerifySettings,
+) -> Result<VerifyReport, BompError> {
+    let robot = &cell.robot;
+    let n = robot.dof();
+    if traj.dof() != n || goal.len() != n {
+        return Err(BompError::invalid(
+            "trajectory",
+            format!("has {} joints; the robot has {n}", traj.dof()),
+        ));
+    }
+    let dur = traj.duration();
+    let count = ((dur / period).ceil() as usize).max(1);
+    let times: Vec<f64> = (0..=count)
+        .map(|k| (k as f64 * dur / count as f64).min(dur))
+        .collect();
+    let lim = robot.limits();
+    let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut pos, mut vel, mut acc) = (f64::NEG_INFINITY, 0.0f64, 0.0f64);
+    for &t in &times {
+        traj.state_into(t, &mut q, &mut v, &mut a);
+        for i in 0..n {
+            pos = pos.max((q[i] - lim.position_max[i]).max(lim.position_min[i] - q[i]));
+            vel = vel.max(v[i].abs() / lim.velocity[i]);
+            acc = acc.max(a[i].abs() / lim.acceleration[i]);
+        }
+    }
+    let tol = settings.limit_tolerance;
+    let mut checks = vec![
+        check(
+            "position",
+            pos,
+            tol,
+            pos <= tol,
+            "largest excursion beyond the position limits at the samples (rad)",
+        ),
+        check(
+            "velocity",
+            vel,
+            1.0 + tol,
+            vel <= 1.0 + tol,
+            "peak |v| / v_max at the samples",
+        ),
+        check(
+            "acceleration",
+            acc,
+            1.0 + tol,
+            acc <= 1.0 + tol,
+            "peak |a| / a_max at the samples",
+        ),
+    ];
+    let s0 = traj.state_at(0.0);
+    let s1 = traj.state_at(dur);
+    let rest =
+        s0.v.iter()
+            .chain(&s0.a)
+            .chain(&s1.v)
+            .chain(&s1.a)
+            .map(|x| x.abs())
+            .fold(0.0, f64::max);
     checks.push(check(
-        "exact geometry",
-        d_exact,
-        -dt,
-        d_exact >= -dt,
-        exact_detail,
+        "endpoints at rest",
+        rest,
+        1e-6,
+        rest <= 1e-6,
+        "largest |v| or |a| at t = 0 and t = T",
     ));
+    let err =
+        s1.q.iter()
+            .zip(goal)
+            .map(|(x, g)| (x - g).abs())
+            .fold(0.0, f64::max);
+    checks.push(check(
+        "goal",
+        err,
+        settings.endpoint_tolerance,
+        err <= settings.endpoint_tolerance,
+        "largest |q(T) − goal| (rad)",
+    ));
+    let q_at = |t: f64, out: &mut [f64]| {
+        let (mut vv, mut aa) = (vec![0.0; out.len()], vec![0.0; out.len()]);
+        traj.state_into(t, out, &mut vv, &mut aa);
+    };
+    checks.extend(collision_checks(
+        scene,
+        cell,
+        capsules,
+        inflation,
+        grasped_box,
+        &times,
+        q_at,
+        settings,
+        &format!("every {:.1} ms", period * 1e3),
+    )?);
     let passed = checks.iter().all(|c| c.passed);
     Ok(VerifyReport { checks, passed })
+}
+
+impl crate::baselines::TimedTrajectory for crate::Trajectory {
+    fn dof(&self) -> usize {
+        self.dof
+    }
+    fn duration(&self) -> f64 {
+        crate::Trajectory::duration(self)
+    }
+    fn state_into(&self, time: f64, q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+        let st = self.state_at(time);
+        let m = q.len().min(self.dof);
+        q[..m].copy_from_slice(&st.q[..m]);
+        let m = v.len().min(self.dof);
+        v[..m].copy_from_slice(&st.v[..m]);
+        let m = a.len().min(self.dof);
+        a[..m].copy_from_slice(&st.a[..m]);
+    }
 }
