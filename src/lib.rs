@@ -30,6 +30,7 @@
 //! are written `[x, y, z, w]`.
 
 pub mod baselines;
+pub mod bench;
 pub mod cli;
 mod error;
 mod plan_error;
@@ -37,6 +38,7 @@ mod planner;
 pub mod plot;
 mod problem;
 pub mod scene;
+pub mod scenegen;
 pub mod sqp;
 pub mod timeopt;
 mod trajectory;
@@ -53,4 +55,4 @@ pub use planner::{
 pub use problem::{GraspRecord, PlanningProblem};
 pub use sqp::{JacobianMode, PlannerSettings, SearchMode};
 pub use trajectory::{LimitUsage, State, Trajectory};
-pub use workcell::{Dropoff, LoadedWorkcell, Workcell};
+pub use workcell::{CameraSpec, Dropoff, LoadedWorkcell, Workcell};

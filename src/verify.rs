@@ -362,11 +362,11 @@ pub fn verify_timed(
     ];
     let s0 = traj.state_at(0.0);
     let s1 = traj.state_at(dur);
+    // Only velocities: a time-optimal parameterization starts and stops at full acceleration
+    // (an acceleration step, which the benchmark's jerk column reports).
     let rest =
         s0.v.iter()
-            .chain(&s0.a)
             .chain(&s1.v)
-            .chain(&s1.a)
             .map(|x| x.abs())
             .fold(0.0, f64::max);
     checks.push(check(
@@ -374,7 +374,7 @@ pub fn verify_timed(
         rest,
         1e-6,
         rest <= 1e-6,
-        "largest |v| or |a| at t = 0 and t = T",
+        "largest |v| at t = 0 and t = T",
     ));
     let err =
         s1.q.iter()

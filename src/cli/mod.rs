@@ -1,9 +1,11 @@
 //! The `bomp` command line: one file per subcommand; enums are matched here, once.
 
+mod bench;
 mod demo;
 mod fk;
 mod ik;
 mod plan;
+mod scenes;
 mod verify;
 
 use std::path::PathBuf;
@@ -44,7 +46,6 @@ impl Cli {
 }
 
 /// A progress bar on stderr for `len` steps, hidden when stderr is not a terminal or `quiet`.
-#[allow(dead_code)] // used by the long-running subcommands (scene generation, benchmark)
 pub(crate) fn progress(len: u64, quiet: bool, what: &str) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if quiet || !std::io::stderr().is_terminal() {
@@ -63,6 +64,8 @@ pub(crate) fn progress(len: u64, quiet: bool, what: &str) -> indicatif::Progress
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run every method on every scene and write the paper-style table.
+    Bench(bench::BenchArgs),
     /// Plan one pick on a generated bin and write the scene and trajectory.
     Demo(demo::DemoArgs),
     /// Plan a scene's pick and write the trajectory file.
@@ -73,6 +76,8 @@ pub enum Command {
     Fk(fk::FkArgs),
     /// Inverse kinematics: every joint configuration that reaches a tip pose.
     Ik(ik::IkArgs),
+    /// Simulated bin scenes: generate them, draw one, or measure grasp reachability.
+    Scenes(scenes::ScenesArgs),
 }
 
 /// Options every robot-related subcommand takes.
@@ -85,13 +90,15 @@ pub struct WorkcellArg {
 
 /// Runs a parsed command line, writing results to `out`.
 pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let _quiet = cli.quiet;
+    let quiet = cli.quiet;
     match cli.command {
+        Command::Bench(args) => bench::run(args, quiet, out),
         Command::Demo(args) => demo::run(args, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
         Command::Verify(args) => verify::run(args, out),
         Command::Ik(args) => ik::run(args, out),
+        Command::Scenes(args) => scenes::run(args, quiet, out),
     }
 }
 

@@ -1,0 +1,422 @@
+//! The benchmark of the paper's Table I: every method on every scene, every result verified.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use bomp_robots::{JointLimits, Robot};
+use bomp_solvers::QpBackend;
+use serde::Serialize;
+
+use crate::baselines::{rrt_star, up_over_down, RrtSettings, UodSettings};
+use crate::scene::{prepare_pick, Pick, PickSettings, Scene};
+use crate::timeopt::rest_to_rest_time;
+use crate::verify::{verify_timed, VerifySettings};
+use crate::warmstart::LinearWarmStart;
+use crate::{
+    planner_clarabel_settings, BompError, LoadedWorkcell, PlanStatus, Planner, PlannerSettings,
+    PlanningProblem, SearchMode,
+};
+
+/// A method of the benchmark.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The paper's BOMP (learned warm start): not available yet.
+    Bomp,
+    /// BOMP-NH (learned warm start without the height map): not available yet.
+    BompNh,
+    /// First feasible from the 160 ms linear start (with the lift-first fallback), retimed to the limits.
+    BompFf,
+    /// The paper's BOMP-t160ms: first feasible at 160 ms, no retiming, no fallback seed.
+    BompT160,
+    /// The paper's BOMP-cold: bisection on the duration to 1 ms.
+    BompCold,
+    /// Up-Over-Down + time-optimal parameterization.
+    Uod,
+    /// Parallel RRT* with a 1 s budget + time-optimal parameterization (3 seeds).
+    #[serde(rename = "rrt-1s")]
+    Rrt1s,
+    /// Parallel RRT* with a 10 s budget + time-optimal parameterization (3 seeds).
+    #[serde(rename = "rrt-10s")]
+    Rrt10s,
+}
+
+impl Method {
+    /// Every method, in table order.
+    pub const ALL: [Method; 8] = [
+        Method::Rrt1s,
+        Method::Rrt10s,
+        Method::Uod,
+        Method::Bomp,
+        Method::BompNh,
+        Method::BompCold,
+        Method::BompT160,
+        Method::BompFf,
+    ];
+
+    /// The command-line name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Bomp => "bomp",
+            Method::BompNh => "bomp-nh",
+            Method::BompFf => "bomp-ff",
+            Method::BompT160 => "bomp-t160",
+            Method::BompCold => "bomp-cold",
+            Method::Uod => "uod",
+            Method::Rrt1s => "rrt-1s",
+            Method::Rrt10s => "rrt-10s",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn parse(s: &str) -> Result<Method, BompError> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                BompError::invalid(
+                    "--methods",
+                    format!(
+                        "unknown method '{s}'; choose from {}",
+                        Method::ALL.map(|m| m.name()).join(", ")
+                    ),
+                )
+            })
+    }
+
+    /// Why the method cannot run, if it cannot.
+    pub fn unavailable(&self) -> Option<&'static str> {
+        match self {
+            Method::Bomp | Method::BompNh => {
+                Some("needs the learned warm start, which is not built yet")
+            }
+            _ => None,
+        }
+    }
+}
+
+/// One method on one scene (one seed for the sampling-based planners).
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchRecord {
+    /// Scene file name.
+    pub scene: String,
+    /// Method.
+    pub method: Method,
+    /// Seed (RRT*) or 0.
+    pub seed: u64,
+    /// The method's own status.
+    pub status: String,
+    /// Solved and passed the capsule-model verification (the success criterion).
+    pub success: bool,
+    /// Also passed the exact box geometry check.
+    pub exact_ok: bool,
+    /// Compute time, s.
+    pub compute_s: f64,
+    /// Motion duration, s.
+    pub execution_s: Option<f64>,
+    /// Largest jerk (exact for BOMP, finite differences at 1 ms otherwise), rad/s³.
+    pub max_jerk: Option<f64>,
+    /// Whether the jerk stays within the limits.
+    pub jerk_limited: Option<bool>,
+    /// Execution time over the per-joint jerk-limited rest-to-rest bound for the same start and goal.
+    pub time_ratio: Option<f64>,
+    /// Names of failed verification checks.
+    pub failed_checks: Vec<String>,
+}
+
+/// Settings of a benchmark run.
+#[derive(Clone, Debug)]
+pub struct BenchSettings {
+    /// Methods to run.
+    pub methods: Vec<Method>,
+    /// Seeds for the sampling-based planners (default: 3, as in the paper).
+    pub seeds: u64,
+    /// Verification sampling period for sampled trajectories, s (default: 0.002).
+    pub verify_period: f64,
+}
+
+impl Default for BenchSettings {
+    fn default() -> Self {
+        Self {
+            methods: Method::ALL.to_vec(),
+            seeds: 3,
+            verify_period: 0.002,
+        }
+    }
+}
+
+fn bound(start: &[f64], goal: &[f64], lim: &JointLimits) -> f64 {
+    (0..start.len())
+        .map(|i| {
+            rest_to_rest_time(
+                goal[i] - start[i],
+                lim.velocity[i],
+                lim.acceleration[i],
+                lim.jerk[i],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The scene files (`*.json` with the `bomp.scene.v1` tag) in `dir`, sorted by name.
+pub fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, BompError> {
+    let rd = std::fs::read_dir(dir).map_err(|source| BompError::Io {
+        action: "read",
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files: Vec<PathBuf> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .filter(|p| {
+            std::fs::read_to_string(p)
+                .map(|t| t.contains(crate::scene::SCENE_FORMAT))
+                .unwrap_or(false)
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(BompError::invalid(
+            "--scenes",
+            format!("'{}' holds no bomp.scene.v1 files", dir.display()),
+        ));
+    }
+    Ok(files)
+}
+
+/// Runs `method` on one prepared pick.
+pub fn run_method(
+    method: Method,
+    scene_name: &str,
+    scene: &Scene,
+    pick: &Pick,
+    cell: &LoadedWorkcell,
+    settings: &BenchSettings,
+) -> Result<Vec<BenchRecord>, BompError> {
+    let robot = &cell.robot;
+    let lim = robot.limits();
+    let bound = bound(&pick.start, &pick.goal, lim);
+    let vs = VerifySettings::default();
+    let grasped = pick.grasp.box_index;
+    let mut out = Vec::new();
+    let record = |seed: u64,
+                  status: String,
+                  solved: bool,
+                  compute_s: f64,
+                  traj: Option<&dyn crate::baselines::TimedTrajectory>,
+                  max_jerk: Option<f64>|
+     -> Result<BenchRecord, BompError> {
+        let (mut success, mut exact_ok, mut failed) = (false, false, Vec::new());
+        if let (true, Some(t)) = (solved, traj) {
+            let report = verify_timed(
+                scene,
+                t,
+                &pick.capsules,
+                0.01,
+                grasped,
+                &pick.goal,
+                cell,
+                settings.verify_period,
+                &vs,
+            )?;
+            failed = report
+                .checks
+                .iter()
+                .filter(|c| !c.passed)
+                .map(|c| c.name.to_string())
+                .collect();
+            success = report
+                .checks
+                .iter()
+                .filter(|c| c.name != "exact geometry")
+                .all(|c| c.passed);
+            exact_ok = success
+                && report
+                    .checks
+                    .iter()
+                    .any(|c| c.name == "exact geometry" && c.passed);
+        }
+        let execution_s = traj.map(|t| t.duration());
+        let jmax = lim.jerk.iter().copied().fold(f64::INFINITY, f64::min);
+        Ok(BenchRecord {
+            scene: scene_name.to_string(),
+            method,
+            seed,
+            status,
+            success,
+            exact_ok,
+            compute_s,
+            execution_s,
+            max_jerk,
+            jerk_limited: max_jerk.map(|j| j <= jmax * (1.0 + 1e-6)),
+            time_ratio: execution_s.filter(|_| bound > 0.0).map(|e| e / bound),
+            failed_checks: failed,
+        })
+    };
+    match method {
+        Method::Bomp | Method::BompNh => {}
+        Method::BompFf | Method::BompT160 | Method::BompCold => {
+            let problem = PlanningProblem::new(
+                robot,
+                pick.start.clone(),
+                pick.goal.clone(),
+                pick.capsules.clone(),
+            )
+            .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+            let ps = match method {
+                Method::BompT160 => PlannerSettings {
+                    retime: false,
+                    fallback_warm_start: false,
+                    ..PlannerSettings::default()
+                },
+                Method::BompCold => PlannerSettings {
+                    mode: SearchMode::Optimal,
+                    ..PlannerSettings::default()
+                },
+                _ => PlannerSettings::default(),
+            };
+            let mut planner = Planner::new(
+                robot.clone(),
+                pick.env.clone(),
+                bomp_solvers::ClarabelBackend::new(planner_clarabel_settings()),
+            )
+            .with_settings(ps)
+            .with_warm_starter(Box::new(LinearWarmStart::default()));
+            let report = planner
+                .plan(&problem)
+                .map_err(|e| BompError::invalid("plan", e.to_string()))?;
+            let traj = report.trajectory.as_ref();
+            let max_jerk = traj.map(|t| t.j.iter().map(|j| j.abs()).fold(0.0, f64::max));
+            out.push(record(
+                0,
+                report.status.as_str().to_string(),
+                report.status == PlanStatus::Solved,
+                report.metrics.compute_s,
+                traj.map(|t| t as &dyn crate::baselines::TimedTrajectory),
+                max_jerk,
+            )?);
+        }
+        Method::Uod => {
+            let started = Instant::now();
+            let r = up_over_down(robot, &pick.env, pick, &UodSettings::default())
+                .map_err(|e| BompError::invalid("up-over-down", e.to_string()))?;
+            let compute = started.elapsed().as_secs_f64();
+            out.push(record(
+                0,
+                format!("{:?}", r.status),
+                r.is_solved(),
+                compute,
+                r.trajectory
+                    .as_ref()
+                    .map(|t| t as &dyn crate::baselines::TimedTrajectory),
+                r.max_jerk,
+            )?);
+        }
+        Method::Rrt1s | Method::Rrt10s => {
+            let budget = if method == Method::Rrt1s { 1.0 } else { 10.0 };
+            for seed in 0..settings.seeds.max(1) {
+                let rs = RrtSettings {
+                    seed: seed + 1,
+                    time_budget: budget,
+                    ..RrtSettings::default()
+                };
+                let started = Instant::now();
+                let r = rrt_star(robot, &pick.env, pick, &rs)
+                    .map_err(|e| BompError::invalid("rrt*", e.to_string()))?;
+                let compute = started.elapsed().as_secs_f64();
+                out.push(record(
+                    seed + 1,
+                    format!("{:?}", r.status),
+                    r.is_solved(),
+                    compute,
+                    r.trajectory
+                        .as_ref()
+                        .map(|t| t as &dyn crate::baselines::TimedTrajectory),
+                    r.max_jerk,
+                )?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Loads and prepares one scene; `None` when it has no feasible grasp (excluded, as in the paper).
+pub fn load_pick(path: &Path, cell: &LoadedWorkcell) -> Result<Option<(Scene, Pick)>, BompError> {
+    let scene = Scene::from_file(path)?;
+    Ok(prepare_pick(&scene, cell, &PickSettings::default())?
+        .ok()
+        .map(|p| (scene, p)))
+}
+
+fn mean_std(xs: &[f64]) -> Option<(f64, f64)> {
+    if xs.is_empty() {
+        return None;
+    }
+    let m = xs.iter().sum::<f64>() / xs.len() as f64;
+    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64;
+    Some((m, v.sqrt()))
+}
+
+/// The Markdown table in the paper's layout, plus the columns the paper lacks.
+pub fn markdown_table(
+    records: &[BenchRecord],
+    methods: &[Method],
+    scenes: usize,
+    excluded: usize,
+) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("{scenes} feasible scenes ({excluded} excluded: no feasible grasp). Times are mean ± std over successes.\n\n"));
+    s.push_str("| Algorithm | Success Rate | Exec. Time (s) | Compute Time (s) | Total Time (s) | Jerk-limited | Max jerk (rad/s³) | Exact-geometry success | Exec. / bound |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    let f = |x: Option<(f64, f64)>| {
+        x.map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
+            .unwrap_or_else(|| "–".into())
+    };
+    for &m in methods {
+        if let Some(why) = m.unavailable() {
+            s.push_str(&format!(
+                "| {} | not available ({why}) | | | | | | | |\n",
+                m.name()
+            ));
+            continue;
+        }
+        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m).collect();
+        if rs.is_empty() {
+            continue;
+        }
+        let ok: Vec<&&BenchRecord> = rs.iter().filter(|r| r.success).collect();
+        let exec: Vec<f64> = ok.iter().filter_map(|r| r.execution_s).collect();
+        let comp: Vec<f64> = ok.iter().map(|r| r.compute_s).collect();
+        let total: Vec<f64> = ok
+            .iter()
+            .filter_map(|r| r.execution_s.map(|e| e + r.compute_s))
+            .collect();
+        let jl = ok.iter().filter(|r| r.jerk_limited == Some(true)).count();
+        let mj = ok.iter().filter_map(|r| r.max_jerk).fold(0.0, f64::max);
+        let exact = rs.iter().filter(|r| r.exact_ok).count();
+        let ratio: Vec<f64> = ok.iter().filter_map(|r| r.time_ratio).collect();
+        s.push_str(&format!(
+            "| {} | {:.2}% | {} | {} | {} | {} | {} | {:.2}% | {} |\n",
+            m.name(),
+            100.0 * ok.len() as f64 / rs.len() as f64,
+            f(mean_std(&exec)),
+            f(mean_std(&comp)),
+            f(mean_std(&total)),
+            if ok.is_empty() {
+                "–".to_string()
+            } else if jl == ok.len() {
+                "yes".into()
+            } else {
+                format!("no ({jl}/{})", ok.len())
+            },
+            if ok.is_empty() {
+                "–".into()
+            } else {
+                format!("{mj:.0}")
+            },
+            100.0 * exact as f64 / rs.len() as f64,
+            f(mean_std(&ratio)),
+        ));
+    }
+    s
+}

@@ -1,0 +1,106 @@
+//! `bomp bench --scenes DIR --methods …`: the paper's Table I on generated scenes.
+
+use std::io::Write as _;
+use std::path::PathBuf;
+
+use super::{progress, write_atomic, WorkcellArg};
+use crate::bench::{load_pick, markdown_table, run_method, scene_files, BenchSettings, Method};
+use crate::{BompError, Workcell};
+
+/// Arguments of `bomp bench`.
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Folder of `bomp.scene.v1` files.
+    #[arg(long, value_name = "DIR")]
+    pub scenes: PathBuf,
+    /// Comma-separated methods: bomp, bomp-nh, bomp-ff, bomp-t160, bomp-cold, uod, rrt-1s, rrt-10s.
+    #[arg(
+        long,
+        default_value = "bomp,bomp-cold,bomp-t160,bomp-ff,uod,rrt-1s,rrt-10s"
+    )]
+    pub methods: String,
+    /// Per-run results as JSON lines (written as they come).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// The Markdown table.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Seeds per scene for the sampling-based planners.
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Use only the first N scenes.
+    #[arg(long)]
+    pub limit: Option<usize>,
+    #[command(flatten)]
+    workcell: WorkcellArg,
+}
+
+pub(super) fn run(
+    args: BenchArgs,
+    quiet: bool,
+    out: &mut dyn std::io::Write,
+) -> Result<(), BompError> {
+    let methods: Vec<Method> = args
+        .methods
+        .split(',')
+        .map(|m| Method::parse(m.trim()))
+        .collect::<Result<_, _>>()?;
+    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let mut files = scene_files(&args.scenes)?;
+    if let Some(n) = args.limit {
+        files.truncate(n);
+    }
+    let settings = BenchSettings {
+        methods: methods.clone(),
+        seeds: args.seeds,
+        ..BenchSettings::default()
+    };
+    let mut lines = match &args.out {
+        Some(p) => Some(std::fs::File::create(p).map_err(|source| BompError::Io {
+            action: "write",
+            path: p.clone(),
+            source,
+        })?),
+        None => None,
+    };
+    let bar = progress(files.len() as u64, quiet, "bench");
+    let (mut records, mut feasible, mut excluded) = (Vec::new(), 0usize, 0usize);
+    for f in &files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        match load_pick(f, &cell)? {
+            None => excluded += 1,
+            Some((scene, pick)) => {
+                feasible += 1;
+                for &m in &methods {
+                    for r in run_method(m, &name, &scene, &pick, &cell, &settings)? {
+                        if let (Some(file), Some(p)) = (lines.as_mut(), &args.out) {
+                            let text = serde_json::to_string(&r)
+                                .map_err(|e| BompError::invalid("record", e.to_string()))?;
+                            writeln!(file, "{text}").map_err(|source| BompError::Io {
+                                action: "write",
+                                path: p.clone(),
+                                source,
+                            })?;
+                        }
+                        records.push(r);
+                    }
+                }
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let table = markdown_table(&records, &methods, feasible, excluded);
+    write!(out, "{table}").map_err(|source| BompError::Io {
+        action: "write",
+        path: "<stdout>".into(),
+        source,
+    })?;
+    if let Some(p) = &args.report {
+        write_atomic(p, &table)?;
+    }
+    Ok(())
+}
