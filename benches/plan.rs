@@ -4,34 +4,90 @@ use std::hint::black_box;
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::sqp::{CollisionModel, SegmentEnds};
-use bomp::{planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, PlanningProblem, SearchMode, Workcell};
+use bomp::{
+    planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, PlanningProblem, SearchMode,
+    Workcell,
+};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn plan(c: &mut Criterion) {
     let cell = Workcell::default().load(std::path::Path::new(".")).unwrap();
     let scene = Scene::stacked_fixture(cell.spec.bin, 5, 3);
-    let pick = prepare_pick(&scene, &cell, &PickSettings::default()).unwrap().unwrap();
-    let problem = PlanningProblem::new(&cell.robot, pick.start.clone(), pick.goal.clone(), pick.capsules.clone()).unwrap();
+    let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+        .unwrap()
+        .unwrap();
+    let problem = PlanningProblem::new(
+        &cell.robot,
+        pick.start.clone(),
+        pick.goal.clone(),
+        pick.capsules.clone(),
+    )
+    .unwrap();
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
-    for (name, mode) in [("first_feasible", SearchMode::FirstFeasible), ("optimal", SearchMode::Optimal)] {
-        let settings = PlannerSettings { mode, ..PlannerSettings::default() };
+    for (name, mode) in [
+        ("first_feasible", SearchMode::FirstFeasible),
+        ("optimal", SearchMode::Optimal),
+    ] {
+        let settings = PlannerSettings {
+            mode,
+            ..PlannerSettings::default()
+        };
         group.bench_function(name, |b| {
             b.iter(|| {
-                let mut p = Planner::new(cell.robot.clone(), pick.env.clone(), ClarabelBackend::new(planner_clarabel_settings())).with_settings(settings.clone());
+                let mut p = Planner::new(
+                    cell.robot.clone(),
+                    pick.env.clone(),
+                    ClarabelBackend::new(planner_clarabel_settings()),
+                )
+                .with_settings(settings.clone());
                 black_box(p.plan(&problem).unwrap())
             })
         });
     }
     group.finish();
     // One segment's collision term: 50 samples x 3 capsules, analytic and finite-difference.
-    let model = CollisionModel { robot: &cell.robot, env: &pick.env, capsules: &pick.capsules, inflation: 0.01, activation: 0.005, speed_floor: 0.1, samples: 50 };
-    let q1: Vec<f64> = pick.start.iter().zip(&pick.goal).map(|(a, b)| a + 0.06 * (b - a)).collect();
+    let model = CollisionModel {
+        robot: &cell.robot,
+        env: &pick.env,
+        capsules: &pick.capsules,
+        inflation: 0.01,
+        activation: 0.005,
+        speed_floor: 0.1,
+        samples: 50,
+    };
+    let q1: Vec<f64> = pick
+        .start
+        .iter()
+        .zip(&pick.goal)
+        .map(|(a, b)| a + 0.06 * (b - a))
+        .collect();
     let v = vec![0.5; 6];
-    let ends = SegmentEnds { q0: &pick.start, v0: &v, q1: &q1, v1: &v };
-    c.bench_function("segment_cost_analytic", |b| b.iter(|| black_box(model.segment_cost(ends, 0.1, JacobianMode::Analytic, 1e-6).unwrap())));
-    c.bench_function("segment_cost_finite_difference", |b| b.iter(|| black_box(model.segment_cost(ends, 0.1, JacobianMode::FiniteDifference, 1e-6).unwrap())));
+    let ends = SegmentEnds {
+        q0: &pick.start,
+        v0: &v,
+        q1: &q1,
+        v1: &v,
+    };
+    c.bench_function("segment_cost_analytic", |b| {
+        b.iter(|| {
+            black_box(
+                model
+                    .segment_cost(ends, 0.1, JacobianMode::Analytic, 1e-6)
+                    .unwrap(),
+            )
+        })
+    });
+    c.bench_function("segment_cost_finite_difference", |b| {
+        b.iter(|| {
+            black_box(
+                model
+                    .segment_cost(ends, 0.1, JacobianMode::FiniteDifference, 1e-6)
+                    .unwrap(),
+            )
+        })
+    });
 }
 
 criterion_group!(benches, plan);

@@ -88,7 +88,7 @@ pub struct PlanMetrics {
     /// Durations tried, in order.
     pub trials: Vec<Trial>,
     /// Smallest distance between the (uninflated) robot capsules and the environment over the
-    /// densely sampled result, m, capped at [`CLEARANCE_HORIZON`] (`None` without a result).
+    /// densely sampled result, m, capped at [`CLEARANCE_HORIZON`](crate::CLEARANCE_HORIZON) (`None` without a result).
     pub min_clearance: Option<f64>,
     /// The warm starter's name.
     pub warm_start: String,

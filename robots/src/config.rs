@@ -202,4 +202,14 @@ impl InverseKinematics for LoadedRobot {
             LoadedRobot::Urdf(ik) => ik.solve_all(pose_world_tip),
         }
     }
+    fn solve_nearest(
+        &self,
+        pose_world_tip: &Isometry3<f64>,
+        reference: &[f64],
+    ) -> Result<Vec<f64>, RobotError> {
+        match self {
+            LoadedRobot::Ur5(r) => r.solve_nearest(pose_world_tip, reference),
+            LoadedRobot::Urdf(ik) => ik.solve_nearest(pose_world_tip, reference),
+        }
+    }
 }

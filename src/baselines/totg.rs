@@ -13,8 +13,10 @@
 //! with `α` the angle between the segments and `δ` the largest allowed deviation
 //! ([`TotgSettings::max_deviation`]), so the arc passes at most `δ` from the waypoint; its radius
 //! is `ℓ / tan(α/2)`. The path is parameterized by arc length `s`, so `|q'(s)| = 1`, `q'' = 0` on
-//! segments and `|q''| = 1/r` on arcs. Collinear waypoints are merged; where the path reverses
-//! (`α ≈ π`) or `δ = 0`, there is no arc and the motion stops at the corner.
+//! segments and `|q''| = 1/r` on arcs. Collinear and (nearly) repeated waypoints are merged;
+//! where the path reverses (`α ≈ π`) or `δ = 0`, there is no arc and the motion stops at the
+//! corner. All per-interval arithmetic uses arc length local to its segment, so blends stay
+//! accurate however far along the path they are.
 //!
 //! # The phase plane
 //!
@@ -78,7 +80,10 @@ pub struct TotgSettings {
     /// MoveIt's `path_tolerance`).
     pub max_deviation: f64,
     /// Largest arc angle of one phase-plane interval on a blend, rad, in (0, 0.5] (default:
-    /// 0.01). Smaller is closer to optimal and slower to compute.
+    /// 0.05). Smaller is closer to optimal and slower to compute, in proportion to the number
+    /// of intervals: on a 6-joint random walk of 50 waypoints 0.2 rad apart (the bench) the
+    /// duration is 0.36 % above its converged value at 0.05, 0.1 % at 0.02, 0.04 % at 0.01.
+    /// The limits hold in continuous time at any resolution.
     pub arc_resolution: f64,
 }
 
@@ -86,7 +91,7 @@ impl Default for TotgSettings {
     fn default() -> Self {
         Self {
             max_deviation: 0.1,
-            arc_resolution: 0.01,
+            arc_resolution: 0.05,
         }
     }
 }
@@ -196,10 +201,35 @@ struct LineLimits {
     w_max: f64,
 }
 
+/// One joint's coefficients on one arc interval. The acceleration constraint at an end is
+/// `|k s̈ + c w| ≤ a`, `w` the given end's `ṡ²` (forward: `w_a` given; backward: `w_b`), with
+/// `k` stored as its reciprocal (0 when `|k| ≤ 1e-12`, a constraint on `w` alone):
+/// forward `k = q_i'(s_a)` at the start and `q_i'(s_b) + 2Δs q_i''(s_b)` at the end; backward
+/// `k = q_i'(s_a) − 2Δs q_i''(s_a)` at the start and `q_i'(s_b)` at the end.
+#[derive(Clone, Copy, Debug)]
+struct Coef {
+    /// `q_i''` at the start and end.
+    ca: f64,
+    cb: f64,
+    inv_kfa: f64,
+    inv_kfb: f64,
+    inv_kba: f64,
+    inv_kbb: f64,
+}
+
+#[inline]
+fn recip(k: f64) -> f64 {
+    if k.abs() > 1e-12 {
+        1.0 / k
+    } else {
+        0.0
+    }
+}
+
 /// One phase-plane interval on an arc; joint coefficients live in `Totg::arc_coef`.
 #[derive(Clone, Copy, Debug)]
 struct ArcInterval {
-    /// Index into `arc_coef` (× dof) of this interval's `[p_a, c_a, p_b, c_b]` per joint.
+    /// Index into `arc_coef` (× dof) of this interval's [`Coef`] per joint.
     coef: usize,
     /// Index into `arc_amax` (× dof) of the margin-reduced acceleration limits of the arc.
     amax: usize,
@@ -217,8 +247,12 @@ enum IntervalKind {
 #[derive(Clone, Copy, Debug)]
 struct Interval {
     segment: usize,
+    /// Global arc length at the start.
     s_a: f64,
-    s_b: f64,
+    /// Local arc length (within the segment) at the start, and the interval's length: the
+    /// sweeps work in local coordinates, which keeps tiny blends accurate far along a path.
+    sigma_a: f64,
+    ds: f64,
     /// The motion must be at rest at `s_a` (an unblended corner).
     stop_at_start: bool,
     kind: IntervalKind,
@@ -243,23 +277,26 @@ pub struct Totg {
     end: Vec<f64>,
     segments: Vec<Segment>,
     pieces: Vec<PhasePiece>,
+    /// Per piece: local arc length at its start within its segment, and its length.
+    locals: Vec<(f64, f64)>,
     length: f64,
     duration: f64,
     blends: usize,
 }
 
-/// Constraint `|k x + m| ≤ bound` on `x`, intersected into `[lo, hi]`.
+/// Constraint `|k x + m| ≤ bound` on `x` (`inv_k = 1/k`, 0 for `k ≈ 0`), intersected into
+/// `[lo, hi]`.
 #[inline]
-fn clip(lo: &mut f64, hi: &mut f64, k: f64, m: f64, bound: f64) {
-    if k.abs() <= 1e-12 {
+fn clip(lo: &mut f64, hi: &mut f64, inv_k: f64, m: f64, bound: f64) {
+    if inv_k == 0.0 {
         if m.abs() > bound {
             *lo = f64::INFINITY;
         }
         return;
     }
-    let x1 = (-bound - m) / k;
-    let x2 = (bound - m) / k;
-    if k > 0.0 {
+    let x1 = (-bound - m) * inv_k;
+    let x2 = (bound - m) * inv_k;
+    if inv_k > 0.0 {
         *lo = lo.max(x1);
         *hi = hi.min(x2);
     } else {
@@ -296,9 +333,11 @@ fn check_limits(what: &str, v: &[f64], dof: usize) -> Result<(), BaselineError> 
     Ok(())
 }
 
-/// Relative tolerance below which consecutive waypoints count as equal, and directions as
-/// parallel.
-const SAME_POINT: f64 = 1e-12;
+/// Consecutive waypoints closer than this times `1 + max |q_i|` count as equal (and blends
+/// shorter than that are not made: the corner is a stop).
+const SAME_POINT: f64 = 1e-9;
+/// Directions with `cos ≥ 1 − PARALLEL` count as collinear.
+const PARALLEL: f64 = 1e-12;
 /// Corners with `cos α ≤ −1 + REVERSAL` (within about 1.4 mrad of a full reversal) are not
 /// blended: the motion stops there.
 const REVERSAL: f64 = 1e-6;
@@ -308,8 +347,8 @@ impl Totg {
     /// parameterizes the path to minimum time under `max_velocity` (rad/s) and `max_acceleration`
     /// (rad/s²), one positive finite entry per joint.
     ///
-    /// Identical consecutive waypoints are merged; a path whose waypoints are all equal gives a
-    /// zero-duration trajectory.
+    /// Consecutive waypoints closer than `1e-9 · (1 + max |q_i|)` are merged, and so are
+    /// collinear ones; a path whose waypoints are all equal gives a zero-duration trajectory.
     pub fn new<W: AsRef<[f64]>>(
         waypoints: &[W],
         max_velocity: &[f64],
@@ -359,6 +398,7 @@ impl Totg {
             end,
             segments,
             pieces: Vec::new(),
+            locals: Vec::new(),
             length,
             duration: 0.0,
             blends,
@@ -423,12 +463,18 @@ impl Totg {
     /// clamped to `[0, duration]`).
     pub fn phase_at(&self, time: f64) -> (f64, f64, f64) {
         match self.locate(time) {
-            Some((k, s, sd)) => (s, sd, self.pieces[k].sddot),
+            Some((k, tau)) => {
+                let p = &self.pieces[k];
+                let s = (p.s_start + p.sdot_start * tau + 0.5 * p.sddot * tau * tau)
+                    .clamp(p.s_start, p.s_end);
+                (s, (p.sdot_start + p.sddot * tau).max(0.0), p.sddot)
+            }
             None => (0.0, 0.0, 0.0),
         }
     }
 
-    fn locate(&self, time: f64) -> Option<(usize, f64, f64)> {
+    /// The piece containing `time` and the time into it.
+    fn locate(&self, time: f64) -> Option<(usize, f64)> {
         if self.pieces.is_empty() {
             return None;
         }
@@ -442,11 +488,7 @@ impl Totg {
             .partition_point(|p| p.t_start <= t)
             .saturating_sub(1);
         let p = &self.pieces[k];
-        let tau = (t - p.t_start).clamp(0.0, p.duration);
-        let sd = (p.sdot_start + p.sddot * tau).max(0.0);
-        let s =
-            (p.s_start + p.sdot_start * tau + 0.5 * p.sddot * tau * tau).clamp(p.s_start, p.s_end);
-        Some((k, s, sd))
+        Some((k, (t - p.t_start).clamp(0.0, p.duration)))
     }
 
     /// The two sweeps of the [module documentation](self).
@@ -459,9 +501,20 @@ impl Totg {
     ) -> Result<(), BaselineError> {
         let n = self.dof;
         let a_norm = amax.iter().map(|a| a * a).sum::<f64>().sqrt();
-        let mut intervals: Vec<Interval> = Vec::new();
-        let mut arc_coef: Vec<[f64; 4]> = Vec::new();
-        let mut arc_amax: Vec<f64> = Vec::new();
+        // capacity: one interval per segment plus the arc subdivisions at the nominal resolution
+        let estimate: usize = self
+            .segments
+            .iter()
+            .map(|seg| match &seg.geometry {
+                Geometry::Line { .. } => 1,
+                Geometry::Arc { radius, .. } => {
+                    2 + (seg.length / radius / settings.arc_resolution).ceil() as usize
+                }
+            })
+            .sum();
+        let mut intervals: Vec<Interval> = Vec::with_capacity(estimate);
+        let mut arc_coef: Vec<Coef> = Vec::with_capacity(estimate * n);
+        let mut arc_amax: Vec<f64> = Vec::with_capacity(self.segments.len() * n);
         for (si, seg) in self.segments.iter().enumerate() {
             match &seg.geometry {
                 Geometry::Line { dir, .. } => {
@@ -477,7 +530,8 @@ impl Totg {
                     intervals.push(Interval {
                         segment: si,
                         s_a: seg.s0,
-                        s_b: seg.s0 + seg.length,
+                        sigma_a: 0.0,
+                        ds: seg.length,
                         stop_at_start: stops[si],
                         kind: IntervalKind::Line(LineLimits { sdd_max, w_max }),
                     });
@@ -501,19 +555,37 @@ impl Totg {
                         .extend((0..n).map(|i| amax[i] - 0.75 * rho[i] * dtheta * dtheta * a_norm));
                     // q_i' = −x_i sin θ + y_i cos θ, q_i'' = −(x_i cos θ + y_i sin θ)/r
                     let p_at = |(sn, cs): (f64, f64), i: usize| -x[i] * sn + y[i] * cs;
-                    let c_at = |(sn, cs): (f64, f64), i: usize| -(x[i] * cs + y[i] * sn) / r;
+                    let inv_r = 1.0 / r;
+                    let c_at = |(sn, cs): (f64, f64), i: usize| -(x[i] * cs + y[i] * sn) * inv_r;
                     let ds = dtheta * r;
-                    let mut trig_b = 0.0_f64.sin_cos();
+                    // (sin, cos) advanced by rotations of dtheta/2 (the error after the few
+                    // hundred steps of an arc stays near 1e-14)
+                    let (sh, ch) = (0.5 * dtheta).sin_cos();
+                    let rotate = |(sn, cs): (f64, f64)| (sn * ch + cs * sh, cs * ch - sn * sh);
+                    let mut trig_b = (0.0, 1.0);
                     for k in 0..count {
                         let trig_a = trig_b;
-                        trig_b = ((k + 1) as f64 * dtheta).sin_cos();
-                        let trig_m = ((k as f64 + 0.5) * dtheta).sin_cos();
+                        let trig_m = rotate(trig_a);
+                        trig_b = if k + 1 == count {
+                            angle.sin_cos()
+                        } else {
+                            rotate(trig_m)
+                        };
                         let coef = arc_coef.len() / n;
                         let (mut wa_max, mut wb_max) = (f64::INFINITY, f64::INFINITY);
                         for i in 0..n {
                             let (pa, ca) = (p_at(trig_a, i), c_at(trig_a, i));
                             let (pb, cb) = (p_at(trig_b, i), c_at(trig_b, i));
-                            arc_coef.push([pa, ca, pb, cb]);
+                            let (kfa, kfb) = (pa, pb + 2.0 * ds * cb);
+                            let (kba, kbb) = (pa - 2.0 * ds * ca, pb);
+                            arc_coef.push(Coef {
+                                ca,
+                                cb,
+                                inv_kfa: recip(kfa),
+                                inv_kfb: recip(kfb),
+                                inv_kba: recip(kba),
+                                inv_kbb: recip(kbb),
+                            });
                             let (ba, bb) = arc_velocity_bounds(
                                 [pa, ca, pb, cb],
                                 p_at(trig_m, i),
@@ -528,11 +600,8 @@ impl Totg {
                         intervals.push(Interval {
                             segment: si,
                             s_a: seg.s0 + k as f64 * ds,
-                            s_b: if k + 1 == count {
-                                seg.s0 + seg.length
-                            } else {
-                                seg.s0 + (k + 1) as f64 * ds
-                            },
+                            sigma_a: k as f64 * ds,
+                            ds,
                             stop_at_start: k == 0 && stops[si],
                             kind: IntervalKind::Arc(ArcInterval {
                                 coef,
@@ -558,7 +627,7 @@ impl Totg {
         let mut pair_end = vec![0.0_f64; m];
         for k in (0..m).rev() {
             let iv = &intervals[k];
-            let ds = iv.s_b - iv.s_a;
+            let ds = iv.ds;
             let (wa, wb) = match iv.kind {
                 IntervalKind::Line(l) => {
                     let wb = beta[k + 1].min(l.w_max);
@@ -576,9 +645,18 @@ impl Totg {
         }
 
         // Forward sweep from rest, at maximum acceleration, clipped by beta.
-        let mut pieces: Vec<PhasePiece> = Vec::new();
-        let mut push = |segment: usize, s_a: f64, s_b: f64, wa: f64, wb: f64| {
-            let ds = s_b - s_a;
+        let mut pieces: Vec<PhasePiece> =
+            Vec::with_capacity(intervals.len() + 2 * self.segments.len());
+        let mut locals: Vec<(f64, f64)> = Vec::with_capacity(pieces.capacity());
+        // `sdd_bound`: the exact bound on s̈ of a straight segment (its pieces are chords of a
+        // profile with slopes within it; clamping removes rounding on very short pieces)
+        let mut push = |segment: usize,
+                        s_a: f64,
+                        sigma_a: f64,
+                        ds: f64,
+                        (wa, wb): (f64, f64),
+                        sdd_bound: f64| {
+            let s_b = s_a + ds;
             if ds <= 0.0 {
                 return Ok(());
             }
@@ -595,15 +673,16 @@ impl Totg {
                 s_end: s_b,
                 sdot_start: va,
                 sdot_end: vb,
-                sddot: (wb.max(0.0) - wa.max(0.0)) / (2.0 * ds),
+                sddot: ((wb.max(0.0) - wa.max(0.0)) / (2.0 * ds)).clamp(-sdd_bound, sdd_bound),
                 t_start: 0.0,
                 duration,
             });
+            locals.push((sigma_a, ds));
             Ok(())
         };
         let mut w = 0.0_f64;
         for (k, iv) in intervals.iter().enumerate() {
-            let ds = iv.s_b - iv.s_a;
+            let ds = iv.ds;
             let wa = if iv.stop_at_start {
                 0.0
             } else {
@@ -637,7 +716,14 @@ impl Totg {
                     kept.push(ds);
                     for pair in kept.windows(2) {
                         let (wl, wr) = (prof(pair[0]), prof(pair[1]));
-                        push(iv.segment, iv.s_a + pair[0], iv.s_a + pair[1], wl, wr)?;
+                        push(
+                            iv.segment,
+                            iv.s_a + pair[0],
+                            pair[0],
+                            pair[1] - pair[0],
+                            (wl, wr),
+                            l.sdd_max,
+                        )?;
                     }
                     w = prof(ds);
                 }
@@ -656,7 +742,7 @@ impl Totg {
                         }
                     };
                     let wb = wb.clamp(0.0, cap.max(0.0));
-                    push(iv.segment, iv.s_a, iv.s_b, wa, wb)?;
+                    push(iv.segment, iv.s_a, iv.sigma_a, ds, (wa, wb), f64::INFINITY)?;
                     w = wb;
                 }
             }
@@ -667,6 +753,7 @@ impl Totg {
             t += p.duration;
         }
         self.pieces = pieces;
+        self.locals = locals;
         self.duration = t;
         Ok(())
     }
@@ -675,7 +762,7 @@ impl Totg {
 /// The per-interval feasibility computations on arcs.
 struct Sweep<'a> {
     n: usize,
-    coef: &'a [[f64; 4]],
+    coef: &'a [Coef],
     amax: &'a [f64],
 }
 
@@ -687,55 +774,114 @@ impl Sweep<'_> {
         }
         let mut lo = -wa / (2.0 * ds);
         let mut hi = (a.wb_max - wa) / (2.0 * ds);
-        for i in 0..self.n {
-            let [pa, ca, pb, cb] = self.coef[a.coef * self.n + i];
-            let bound = self.amax[a.amax * self.n + i];
-            clip(&mut lo, &mut hi, pa, ca * wa, bound);
-            clip(&mut lo, &mut hi, pb + 2.0 * ds * cb, cb * wa, bound);
+        let coefs = &self.coef[a.coef * self.n..(a.coef + 1) * self.n];
+        let bounds = &self.amax[a.amax * self.n..(a.amax + 1) * self.n];
+        for (c, &bound) in coefs.iter().zip(bounds) {
+            clip(&mut lo, &mut hi, c.inv_kfa, c.ca * wa, bound);
+            clip(&mut lo, &mut hi, c.inv_kfb, c.cb * wa, bound);
         }
         (lo <= hi).then_some((lo, hi))
     }
 
     /// Feasible `s̈` with `w_b` given (`w_a = w_b − 2Δs s̈`).
     fn backward_range(&self, a: &ArcInterval, ds: f64, wb: f64) -> Option<(f64, f64)> {
-        if wb > a.wb_max {
-            return None;
+        let b = self.backward_bounds(a, ds, wb);
+        (b.lo <= b.hi && wb <= a.wb_max).then_some((b.lo, b.hi))
+    }
+
+    /// The bounds on `s̈` with `w_b` given, each with its slope `d/dw_b` (every bound is linear
+    /// in `w_b`; the active ones are tracked), and the largest `w_b` allowed by constraints that
+    /// do not involve `s̈`.
+    fn backward_bounds(&self, a: &ArcInterval, ds: f64, wb: f64) -> Bounds {
+        let inv = 1.0 / (2.0 * ds);
+        // 0 ≤ w_a = w_b − 2Δs s̈ ≤ wa_max
+        let mut b = Bounds {
+            lo: (wb - a.wa_max) * inv,
+            lo_slope: inv,
+            hi: wb * inv,
+            hi_slope: inv,
+            w_cap: a.wb_max,
+        };
+        let coefs = &self.coef[a.coef * self.n..(a.coef + 1) * self.n];
+        let bounds = &self.amax[a.amax * self.n..(a.amax + 1) * self.n];
+        for (c, &bound) in coefs.iter().zip(bounds) {
+            b.clip(c.inv_kba, c.ca, wb, bound);
+            b.clip(c.inv_kbb, c.cb, wb, bound);
         }
-        let mut lo = (wb - a.wa_max) / (2.0 * ds);
-        let mut hi = wb / (2.0 * ds);
-        for i in 0..self.n {
-            let [pa, ca, pb, cb] = self.coef[a.coef * self.n + i];
-            let bound = self.amax[a.amax * self.n + i];
-            clip(&mut lo, &mut hi, pa - 2.0 * ds * ca, ca * wb, bound);
-            clip(&mut lo, &mut hi, pb, cb * wb, bound);
-        }
-        (lo <= hi).then_some((lo, hi))
+        b
     }
 
     /// One backward step: the highest `w_a` from which some `w_b ≤ beta_b` is reachable, and
     /// that `w_b`. Integrates at minimum acceleration from `beta_b`; where `beta_b` is above
-    /// what the interval admits (the backward curve meets the limit curve), restarts from the
-    /// highest admissible `w_b` (found by bisection: the admissible set is an interval `[0, ·]`).
+    /// what the interval admits (the backward curve meets the limit curve: a switching point),
+    /// restarts from the limit curve, the largest admissible `w_b`. The infeasibility
+    /// `g(w_b) = lo − hi` is convex and piecewise linear in `w_b` (a maximum minus a minimum of
+    /// linear functions) and the admissible set is an interval `[0, ·]` (the feasible set is
+    /// convex and contains `(0, 0)`), so Newton steps from above reach its end monotonically, in
+    /// a few steps.
     fn backward(&self, a: &ArcInterval, ds: f64, beta_b: f64) -> (f64, f64) {
-        let wb = beta_b.min(a.wb_max).max(0.0);
-        if let Some((lo, _)) = self.backward_range(a, ds, wb) {
-            return ((wb - 2.0 * ds * lo).min(a.wa_max), wb);
-        }
-        let (mut ok, mut bad) = (0.0, wb);
-        for _ in 0..100 {
-            let mid = 0.5 * (ok + bad);
-            if self.backward_range(a, ds, mid).is_some() {
-                ok = mid;
-            } else {
-                bad = mid;
+        let mut wb = beta_b.min(a.wb_max).max(0.0);
+        for _ in 0..64 {
+            let b = self.backward_bounds(a, ds, wb);
+            if wb > b.w_cap {
+                wb = b.w_cap.max(0.0);
+                continue;
             }
-            if bad - ok <= 1e-14 * (1.0 + bad) {
+            if b.lo <= b.hi {
+                return ((wb - 2.0 * ds * b.lo).min(a.wa_max).max(0.0), wb);
+            }
+            let slope = b.lo_slope - b.hi_slope;
+            let next = if slope > 0.0 {
+                wb - (b.lo - b.hi) / slope
+            } else {
+                0.0
+            };
+            // Newton's iterate, nudged below against rounding at the limit curve
+            wb = (next * (1.0 - 1e-12) - 1e-300)
+                .min(wb * (1.0 - 1e-12))
+                .max(0.0);
+            if wb == 0.0 {
                 break;
             }
         }
-        match self.backward_range(a, ds, ok) {
-            Some((lo, _)) => ((ok - 2.0 * ds * lo).min(a.wa_max), ok),
+        match self.backward_range(a, ds, wb) {
+            Some((lo, _)) => ((wb - 2.0 * ds * lo).min(a.wa_max).max(0.0), wb),
             None => (0.0, 0.0),
+        }
+    }
+}
+
+/// Bounds on `s̈` as functions of `w_b` near the current value (see
+/// [`Sweep::backward_bounds`]).
+struct Bounds {
+    lo: f64,
+    lo_slope: f64,
+    hi: f64,
+    hi_slope: f64,
+    w_cap: f64,
+}
+
+impl Bounds {
+    /// Adds `|k s̈ + c w| ≤ bound` at the current `w` (`inv_k = 1/k`, 0 for `k ≈ 0`).
+    #[inline]
+    fn clip(&mut self, inv_k: f64, c: f64, w: f64, bound: f64) {
+        if inv_k == 0.0 {
+            // a constraint on w alone: |c| w ≤ bound
+            if c.abs() > 0.0 {
+                self.w_cap = self.w_cap.min(bound / c.abs());
+            }
+            return;
+        }
+        let slope = -c * inv_k;
+        let (x1, x2) = ((-bound - c * w) * inv_k, (bound - c * w) * inv_k);
+        let (l, h) = if inv_k > 0.0 { (x1, x2) } else { (x2, x1) };
+        if l > self.lo {
+            self.lo = l;
+            self.lo_slope = slope;
+        }
+        if h < self.hi {
+            self.hi = h;
+            self.hi_slope = slope;
         }
     }
 }
@@ -763,8 +909,9 @@ fn arc_velocity_bounds(
     };
     if pa * pb > 0.0 && pm.abs() > 0.0 {
         // v²/q'² is convex between zeros of q': its tangent at the middle is below it
-        let um = v2 / (pm * pm);
-        let du = -2.0 * v2 * cm / (pm * pm * pm);
+        let inv = 1.0 / pm;
+        let um = v2 * inv * inv;
+        let du = -2.0 * um * cm * inv;
         let (ta, tb) = (um - 0.5 * du * ds, um + 0.5 * du * ds);
         if ta.min(tb) >= flat {
             return (ta, tb);
@@ -787,7 +934,7 @@ fn clean_waypoints<W: AsRef<[f64]>>(waypoints: &[W]) -> Vec<Vec<f64>> {
         while pts.len() >= 2 {
             let (d1, _) = unit(&pts[pts.len() - 2], &pts[pts.len() - 1]);
             let (d2, _) = unit(&pts[pts.len() - 1], p);
-            if dot(&d1, &d2) >= 1.0 - SAME_POINT {
+            if dot(&d1, &d2) >= 1.0 - PARALLEL {
                 pts.pop();
             } else {
                 break;
@@ -798,17 +945,20 @@ fn clean_waypoints<W: AsRef<[f64]>>(waypoints: &[W]) -> Vec<Vec<f64>> {
     pts
 }
 
-/// Appends the straight segment `from → to` (when not empty); returns whether it was added.
+/// Appends the straight segment `from → to` unless it is shorter than `min_length` (the
+/// leftover between two blends that each took half a segment; dropping it moves the path by
+/// less than `min_length`); returns whether it was added.
 fn push_line(
     from: &[f64],
     to: &[f64],
     stop: bool,
+    min_length: f64,
     segments: &mut Vec<Segment>,
     stops: &mut Vec<bool>,
     s0: &mut f64,
 ) -> bool {
     let (dir, len) = unit(from, to);
-    if !(len > 0.0 && len.is_finite()) {
+    if !(len > min_length && len.is_finite()) {
         return false;
     }
     segments.push(Segment {
@@ -833,6 +983,12 @@ fn build_path(pts: &[Vec<f64>], max_deviation: f64) -> (Vec<Segment>, Vec<bool>,
     if pts.len() < 2 {
         return (segments, stops, blends);
     }
+    let scale = 1.0
+        + pts
+            .iter()
+            .flat_map(|p| p.iter())
+            .map(|x| x.abs())
+            .fold(0.0, f64::max);
     let mut s0 = 0.0;
     let mut cursor = pts[0].clone();
     // whether the next segment pushed starts at an unblended corner
@@ -852,12 +1008,13 @@ fn build_path(pts: &[Vec<f64>], max_deviation: f64) -> (Vec<Segment>, Vec<bool>,
             0.0
         };
         let r = l / half.tan();
-        if !(l > 1e-12 && r.is_finite() && r > 1e-12) {
+        if !(l > SAME_POINT * scale && r.is_finite() && r > 0.0) {
             // unblended corner: stop at the waypoint
             push_line(
                 &cursor,
                 &pts[i],
                 stop_next,
+                SAME_POINT * scale,
                 &mut segments,
                 &mut stops,
                 &mut s0,
@@ -871,6 +1028,7 @@ fn build_path(pts: &[Vec<f64>], max_deviation: f64) -> (Vec<Segment>, Vec<bool>,
             &cursor,
             &arc_start,
             stop_next,
+            SAME_POINT * scale,
             &mut segments,
             &mut stops,
             &mut s0,
@@ -905,6 +1063,7 @@ fn build_path(pts: &[Vec<f64>], max_deviation: f64) -> (Vec<Segment>, Vec<bool>,
         &cursor,
         &pts[pts.len() - 1],
         stop_next,
+        SAME_POINT * scale,
         &mut segments,
         &mut stops,
         &mut s0,
@@ -920,7 +1079,7 @@ impl TimedTrajectory for Totg {
         self.duration
     }
     fn state_into(&self, time: f64, q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
-        let Some((k, s, sd)) = self.locate(time) else {
+        let Some((k, tau)) = self.locate(time) else {
             let at_end = time >= self.duration && !self.segments.is_empty();
             let src = if at_end { &self.end } else { &self.start };
             for (i, x) in src.iter().enumerate().take(q.len()) {
@@ -931,12 +1090,24 @@ impl TimedTrajectory for Totg {
             return;
         };
         let p = &self.pieces[k];
+        let (sigma_a, ds) = self.locals[k];
+        let sd = (p.sdot_start + p.sddot * tau).max(0.0);
+        let sigma =
+            (sigma_a + p.sdot_start * tau + 0.5 * p.sddot * tau * tau).clamp(sigma_a, sigma_a + ds);
         let seg = &self.segments[p.segment];
         let n = self.dof;
-        let mut dq = vec![0.0; n];
-        let mut ddq = vec![0.0; n];
-        let mut qq = vec![0.0; n];
-        seg.eval(s - seg.s0, &mut qq, &mut dq, &mut ddq);
+        // scratch on the stack for up to 16 joints
+        let mut stack = [0.0_f64; 48];
+        let mut heap = Vec::new();
+        let buf: &mut [f64] = if n <= 16 {
+            &mut stack[..3 * n]
+        } else {
+            heap.resize(3 * n, 0.0);
+            &mut heap
+        };
+        let (qq, rest) = buf.split_at_mut(n);
+        let (dq, ddq) = rest.split_at_mut(n);
+        seg.eval(sigma, qq, dq, ddq);
         for i in 0..n.min(q.len()).min(v.len()).min(a.len()) {
             q[i] = qq[i];
             v[i] = dq[i] * sd;

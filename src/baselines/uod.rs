@@ -466,7 +466,9 @@ where
         Ok(result)
     };
 
-    let d_start = ctx.checker.distance(&pick.start, ctx.checker.report_horizon)?;
+    let d_start = ctx
+        .checker
+        .distance(&pick.start, ctx.checker.report_horizon)?;
     if !ctx.checker.accepts(d_start) {
         return fail(
             result,
@@ -474,7 +476,9 @@ where
             BaselineStatus::StartInCollision { clearance: d_start },
         );
     }
-    let d_goal = ctx.checker.distance(&pick.goal, ctx.checker.report_horizon)?;
+    let d_goal = ctx
+        .checker
+        .distance(&pick.goal, ctx.checker.report_horizon)?;
     if !ctx.checker.accepts(d_goal) {
         return fail(
             result,
