@@ -51,6 +51,7 @@ pub use error::BompError;
 pub use plan_error::PlanError;
 pub use planner::{
     planner_clarabel_settings, PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial,
+    CLEARANCE_HORIZON,
 };
 pub use problem::{GraspRecord, PlanningProblem};
 pub use sqp::{JacobianMode, PlannerSettings, SearchMode};
