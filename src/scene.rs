@@ -314,12 +314,17 @@ pub fn prepare_pick(
             .collect();
         let mut env = base_env.clone();
         let carved = env.carve(&world, 0.0);
-        let mut capsules = tool.capsules();
+        // As in the paper, a grasp is rejected when the *robot* (the tool) would collide; the
+        // grasped box's capsules over-reach its real faces (by their radius plus the inflation),
+        // so a box resting against a wall is kept here and left to the planner, which reports
+        // `start_in_collision` when its capsule model cannot represent the start.
+        let tool_caps = tool.capsules();
+        let mut capsules = tool_caps.clone();
         capsules.extend(box_caps);
         let model = CollisionModel {
             robot: &cell.robot,
             env: &env,
-            capsules: &capsules,
+            capsules: &tool_caps,
             inflation: settings.inflation,
             activation: 0.0,
             speed_floor: 0.0,

@@ -2,13 +2,16 @@
 
 use std::path::Path;
 
+use bomp_environments::{Bin, Camera};
 use bomp_robots::{LoadedRobot, RobotSpec, Tool};
+use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::BompError;
 
 /// A workcell description (TOML). Every section is optional and defaults to DESIGN.md §5's cell:
-/// a UR5 with a 0.55 m suction nozzle. Unknown keys are errors.
+/// a UR5 with a 0.55 m suction nozzle. Unknown keys are errors. `robots/assets/ur5/workcell.toml`
+/// is the default cell written out, every key documented.
 ///
 /// ```toml
 /// [robot]
@@ -18,6 +21,8 @@ use crate::BompError;
 /// [tool]
 /// length = 0.55
 /// radius = 0.015
+/// [camera]
+/// position = [0.55, 0.0, 0.71]   # default: 1 m above the rim over the bin centre
 /// ```
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -30,6 +35,87 @@ pub struct Workcell {
     pub bin: bomp_environments::Bin,
     /// The drop-off (default: tool down, tip at (0.0, 0.55, −0.10) m).
     pub dropoff: Dropoff,
+    /// The overhead depth camera (default: DESIGN.md §5's, 1 m above the rim over the bin
+    /// centre, looking straight down).
+    pub camera: CameraSpec,
+}
+
+/// The `[camera]` section: a pinhole depth camera (see [`bomp_environments::Camera`] for the
+/// frame and pixel conventions). The default is [`Camera::overhead`] of the workcell's bin: a
+/// 640 × 480 image with fx = fy = 390 px, cx = 320, cy = 240 px (close to a RealSense D455 depth
+/// stream), 1 m above the rim over the bin centre, looking straight down, image down = world +x.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraSpec {
+    /// Image width, pixels (default: 640).
+    pub width: usize,
+    /// Image height, pixels (default: 480).
+    pub height: usize,
+    /// Focal length along the image x axis, pixels (default: 390).
+    pub fx: f64,
+    /// Focal length along the image y axis, pixels (default: 390).
+    pub fy: f64,
+    /// Principal point x, pixels (default: 320).
+    pub cx: f64,
+    /// Principal point y, pixels (default: 240).
+    pub cy: f64,
+    /// Optical centre, world frame, m (default: none: 1 m above the rim over the bin's centre,
+    /// so the camera follows the bin).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub position: Option<[f64; 3]>,
+    /// The world point on the optical axis, m (default: none: straight below `position`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub look_at: Option<[f64; 3]>,
+    /// The world direction that points down the image, projected onto the image plane
+    /// (default: [1, 0, 0], so image right is world +y, along the bin's long side).
+    pub image_down: [f64; 3],
+}
+
+impl Default for CameraSpec {
+    fn default() -> Self {
+        let c = Camera::overhead(&Bin::default());
+        Self {
+            width: c.width,
+            height: c.height,
+            fx: c.fx,
+            fy: c.fy,
+            cx: c.cx,
+            cy: c.cy,
+            position: None,
+            look_at: None,
+            image_down: [1.0, 0.0, 0.0],
+        }
+    }
+}
+
+impl CameraSpec {
+    /// The camera over `bin` (the default position and target depend on the bin), validated.
+    pub fn camera(&self, bin: &Bin) -> Result<Camera, BompError> {
+        let err =
+            |e: bomp_environments::EnvError| BompError::invalid("workcell.camera", e.to_string());
+        let base = Camera {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+            ..Camera::overhead(bin)
+        };
+        let position = match self.position {
+            Some(p) => Point3::from(p),
+            None => Point3::from(base.pose_world_camera.translation.vector),
+        };
+        let target = match self.look_at {
+            Some(p) => Point3::from(p),
+            None => position - Vector3::z(),
+        };
+        let cam = base
+            .with_look_at(position, target, Vector3::from(self.image_down))
+            .map_err(err)?;
+        cam.validate().map_err(err)?;
+        Ok(cam)
+    }
 }
 
 /// Where the box is released: the suction point with the tool pointing straight down.
@@ -99,12 +185,18 @@ impl Workcell {
                 "point and yaw must be finite",
             ));
         }
+        self.camera_model()?;
         let (robot, reference_q) = self.robot.load(base_dir)?;
         Ok(LoadedWorkcell {
             spec: self.clone(),
             robot,
             reference_q,
         })
+    }
+
+    /// The workcell's camera over its bin (see [`CameraSpec::camera`]).
+    pub fn camera_model(&self) -> Result<Camera, BompError> {
+        self.camera.camera(&self.bin)
     }
 
     /// The workcell in `path`, or the default when `path` is `None`, loaded.

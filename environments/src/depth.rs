@@ -72,6 +72,51 @@ impl Camera {
         }
     }
 
+    /// The same camera (intrinsics) moved to `position`, looking at `target`, turned about its
+    /// viewing axis so that the world direction `image_down` points down the image (it is
+    /// projected onto the image plane). [`Camera::overhead`] is `position` 1 m above the rim
+    /// over the bin centre, `target` straight below, `image_down` = +x.
+    ///
+    /// Errors when a point is not finite, `target` equals `position`, or `image_down` is zero or
+    /// parallel to the viewing direction.
+    pub fn with_look_at(
+        self,
+        position: Point3<f64>,
+        target: Point3<f64>,
+        image_down: Vector3<f64>,
+    ) -> Result<Self, EnvError> {
+        check_finite("camera.position", position.coords.as_slice())?;
+        check_finite("camera.look_at", target.coords.as_slice())?;
+        check_finite("camera.image_down", image_down.as_slice())?;
+        let z = (target - position).try_normalize(1e-9).ok_or_else(|| {
+            EnvError::field(
+                "camera.look_at",
+                "equals camera.position; the camera needs a viewing direction",
+            )
+        })?;
+        let y = (image_down - z * image_down.dot(&z))
+            .try_normalize(1e-9)
+            .ok_or_else(|| {
+                EnvError::field(
+                    "camera.image_down",
+                    format!(
+                        "{:?} is zero or parallel to the viewing direction; give a direction \
+                         across the image",
+                        image_down.as_slice()
+                    ),
+                )
+            })?;
+        let x = y.cross(&z);
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+        Ok(Camera {
+            pose_world_camera: Isometry3::from_parts(
+                Translation3::from(position.coords),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            ),
+            ..self
+        })
+    }
+
     /// Checks sizes (> 0), intrinsics (finite; focal lengths > 0) and the pose (finite).
     pub fn validate(&self) -> Result<(), EnvError> {
         if self.width == 0 || self.height == 0 {
@@ -197,6 +242,12 @@ pub struct DepthSettings {
     /// Clamp every column top (filled cells included) to at least the floor height, absorbing
     /// noise below the floor (default: true).
     pub clamp_to_floor: bool,
+    /// Points closer than this to the grid's outer boundary (in x or y) are ignored, m
+    /// (default: 0.0). Over a bin's inner footprint the camera sees the inner faces of the walls
+    /// edge-on, exactly on that boundary: without an inset those points raise the first row and
+    /// column to the rim. A small inset (1 mm for rendered images, a few mm for a real camera's
+    /// noise) drops them and keeps everything inside.
+    pub border_inset: f64,
 }
 
 impl Default for DepthSettings {
@@ -207,6 +258,7 @@ impl Default for DepthSettings {
             min_depth: 0.0,
             max_depth: f64::INFINITY,
             clamp_to_floor: true,
+            border_inset: 0.0,
         }
     }
 }
@@ -230,6 +282,12 @@ impl DepthSettings {
                 ),
             ));
         }
+        if !(self.border_inset.is_finite() && self.border_inset >= 0.0) {
+            return Err(EnvError::field(
+                "depth.border_inset",
+                format!("must be finite and ≥ 0 m, got {}", self.border_inset),
+            ));
+        }
         if let EmptyCellPolicy::Value(z) = self.empty_cells {
             check_finite("depth.empty_cells.value", &[z])?;
         }
@@ -243,7 +301,16 @@ impl HeightMap {
     /// grid equals max-pooling a fine one). Points outside the grid are ignored.
     ///
     /// `depth` is row-major with `camera.width × camera.height` samples (metres for `f64`/`f32`,
-    /// millimetres for `u16`). Invalid pixels and empty cells follow `settings`.
+    /// millimetres for `u16`). Invalid pixels, empty cells and points at the grid's border follow
+    /// `settings`.
+    ///
+    /// **Accuracy.** Every valid point is counted in its cell, so a cell is never lower than any
+    /// surface point the camera sampled in it. A visible surface point `p` that no pixel hits
+    /// exactly is sampled within `s = √2 · depth / f` (one pixel's footprint, ≈ 5 mm at 1.5 m with
+    /// f = 390 px), so its cell is at least `z(p) − s · tan θ` high (θ: the surface's tilt from
+    /// horizontal) when `p` lies farther than `s` from the cell's border. Surfaces the camera cannot
+    /// see (undersides, steep faces turned away, points shadowed by taller neighbours) are not
+    /// bounded; empty cells are filled per [`EmptyCellPolicy`].
     ///
     /// Errors: a wrong image size, an invalid camera or grid, an invalid pixel under
     /// [`InvalidDepthPolicy::Error`], or no data as described in [`EmptyCellPolicy`].
@@ -266,6 +333,10 @@ impl HeightMap {
             });
         }
         let mut heights = Array2::from_elem((spec.rows, spec.cols), f64::NEG_INFINITY);
+        let inset = settings.border_inset;
+        let (x_lo, y_lo) = (spec.origin[0] + inset, spec.origin[1] + inset);
+        let x_hi = spec.origin[0] + spec.rows as f64 * spec.cell_size[0] - inset;
+        let y_hi = spec.origin[1] + spec.cols as f64 * spec.cell_size[1] - inset;
         for v in 0..camera.height {
             for u in 0..camera.width {
                 let d = depth[v * camera.width + u].metres();
@@ -278,6 +349,9 @@ impl HeightMap {
                     continue;
                 }
                 let p = camera.unproject(u as f64, v as f64, d);
+                if inset > 0.0 && !(p.x >= x_lo && p.x <= x_hi && p.y >= y_lo && p.y <= y_hi) {
+                    continue;
+                }
                 if let Some(cell) = spec.cell_of(p.x, p.y) {
                     let h = &mut heights[cell];
                     if p.z > *h {
@@ -465,6 +539,70 @@ pub fn write_depth_png_mm_file(
     write_depth_png_mm(std::io::BufWriter::new(f), width, height, depth_m)
 }
 
+/// Cuboids to ray-cast: boxes (instance ids 1, 2, …) then, optionally, the bin (id 0).
+struct RayScene {
+    shapes: Vec<(Isometry3<f64>, Cuboid, u16)>,
+    bvh: Option<Bvh>,
+}
+
+impl RayScene {
+    fn new(boxes: &[BoxObject], bin: Option<&Bin>) -> Result<Self, EnvError> {
+        validate_boxes(boxes)?;
+        if boxes.len() > u16::MAX as usize {
+            return Err(EnvError::field(
+                "boxes",
+                format!(
+                    "has {} boxes; instance images hold at most {} ids",
+                    boxes.len(),
+                    u16::MAX
+                ),
+            ));
+        }
+        let mut shapes: Vec<(Isometry3<f64>, Cuboid, u16)> = boxes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| (b.pose(), b.cuboid(), (i + 1) as u16))
+            .collect();
+        if let Some(bin) = bin {
+            bin.validate()?;
+            shapes.extend(bin.cuboids().into_iter().map(|(p, c)| (p, c, 0)));
+        }
+        let bvh = (!shapes.is_empty()).then(|| {
+            let aabbs: Vec<Aabb> = shapes.iter().map(|(p, s, _)| s.compute_aabb(p)).collect();
+            Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs)
+        });
+        Ok(RayScene { shapes, bvh })
+    }
+
+    /// The nearest hit: `(ray parameter, shape index)`.
+    fn cast(&self, ray: &Ray) -> Option<(f64, usize)> {
+        let bvh = self.bvh.as_ref()?;
+        bvh.cast_ray(ray, f64::MAX, |i, best| {
+            self.shapes
+                .get(i as usize)
+                .and_then(|(p, s, _)| s.cast_ray(p, ray, best, true))
+        })
+        .map(|(i, toi)| (toi, i as usize))
+    }
+
+    /// Calls `f(u, v, ray, hit)` for every pixel, row by row.
+    fn for_each_pixel(
+        &self,
+        camera: &Camera,
+        mut f: impl FnMut(usize, usize, &Ray, Option<(f64, usize)>),
+    ) {
+        let origin = Point3::from(camera.pose_world_camera.translation.vector);
+        let rot = camera.pose_world_camera.rotation;
+        for v in 0..camera.height {
+            for u in 0..camera.width {
+                let dir = rot * camera.pixel_direction(u as f64, v as f64);
+                let ray = Ray::new(origin, dir);
+                f(u, v, &ray, self.cast(&ray));
+            }
+        }
+    }
+}
+
 /// Renders the z-depth image (metres, row-major, `camera.width × camera.height`) of `boxes` and,
 /// when given, the bin's floor slab and walls, by casting one ray per pixel (parry ray casts
 /// through a BVH). Pixels whose ray hits nothing are 0.0 (invalid, as a real camera reports).
@@ -476,35 +614,242 @@ pub fn render_depth(
     camera: &Camera,
 ) -> Result<Vec<f64>, EnvError> {
     camera.validate()?;
-    validate_boxes(boxes)?;
-    let mut shapes: Vec<(Isometry3<f64>, Cuboid)> =
-        boxes.iter().map(|b| (b.pose(), b.cuboid())).collect();
-    if let Some(bin) = bin {
-        bin.validate()?;
-        shapes.extend(bin.cuboids());
-    }
+    let scene = RayScene::new(boxes, bin)?;
     let mut out = vec![0.0; camera.width * camera.height];
-    if shapes.is_empty() {
-        return Ok(out);
+    scene.for_each_pixel(camera, |u, v, _, hit| {
+        if let Some((toi, _)) = hit {
+            // The direction has camera-frame z = 1, so the ray parameter is the z-depth.
+            out[v * camera.width + u] = toi;
+        }
+    });
+    Ok(out)
+}
+
+/// A rendered RGB-D frame of a virtual camera: depth, per-pixel box ids and a shaded colour
+/// image, all row-major `width × height` (see [`render_rgbd`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RgbdImage {
+    /// Image width (pixels).
+    pub width: usize,
+    /// Image height (pixels).
+    pub height: usize,
+    /// z-depth (m); 0.0 where the ray hits nothing. Equal to [`render_depth`]'s output.
+    pub depth: Vec<f64>,
+    /// Instance ids: `i + 1` where the pixel sees `boxes[i]`, 0 for the bin, the floor or nothing.
+    pub instances: Vec<u16>,
+    /// Colour, 3 bytes (R, G, B) per pixel: a fixed colour per box (the bin grey), shaded by the
+    /// angle between the surface and the ray (a head light), black for no return.
+    pub rgb: Vec<u8>,
+}
+
+impl RgbdImage {
+    /// The instance id at pixel `(u, v)`, or `None` outside the image.
+    pub fn instance(&self, u: usize, v: usize) -> Option<u16> {
+        (u < self.width && v < self.height).then(|| self.instances[v * self.width + u])
     }
-    let aabbs: Vec<Aabb> = shapes.iter().map(|(p, s)| s.compute_aabb(p)).collect();
-    let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
-    let origin = Point3::from(camera.pose_world_camera.translation.vector);
-    let rot = camera.pose_world_camera.rotation;
-    for v in 0..camera.height {
-        for u in 0..camera.width {
-            let dir = rot * camera.pixel_direction(u as f64, v as f64);
-            let ray = Ray::new(origin, dir);
-            let hit = bvh.cast_ray(&ray, f64::MAX, |i, best| {
-                shapes
-                    .get(i as usize)
-                    .and_then(|(p, s)| s.cast_ray(p, &ray, best, true))
-            });
-            if let Some((_, toi)) = hit {
-                // The direction has camera-frame z = 1, so the ray parameter is the z-depth.
-                out[v * camera.width + u] = toi;
+}
+
+/// The colour of instance `id` (0: the bin's grey): evenly spread hues (golden-ratio steps), so
+/// neighbouring ids differ.
+pub fn instance_color(id: u16) -> [u8; 3] {
+    if id == 0 {
+        return [170, 170, 170];
+    }
+    let h = (id as f64 * 0.618_033_988_749_895).fract() * 6.0;
+    let (s, l) = (0.65, 0.55);
+    let c = (1.0 - (2.0 * l - 1.0f64).abs()) * s;
+    let x = c * (1.0 - (h % 2.0 - 1.0).abs());
+    let (r, g, b) = match h as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = l - 0.5 * c;
+    let to8 = |v: f64| ((v + m) * 255.0).round().clamp(0.0, 255.0) as u8;
+    [to8(r), to8(g), to8(b)]
+}
+
+/// Renders an RGB-D frame of `boxes` (and the bin, when given) in one ray-casting pass: the
+/// z-depth of [`render_depth`], the instance image (which box each pixel sees) and a shaded colour
+/// image. The ground-truth instance image stands in for the paper's segmentation (SAM) in
+/// simulation.
+///
+/// Errors on an invalid camera, bin or box, or more than 65 535 boxes.
+pub fn render_rgbd(
+    boxes: &[BoxObject],
+    bin: Option<&Bin>,
+    camera: &Camera,
+) -> Result<RgbdImage, EnvError> {
+    camera.validate()?;
+    let scene = RayScene::new(boxes, bin)?;
+    let n = camera.width * camera.height;
+    let mut img = RgbdImage {
+        width: camera.width,
+        height: camera.height,
+        depth: vec![0.0; n],
+        instances: vec![0; n],
+        rgb: vec![0; 3 * n],
+    };
+    scene.for_each_pixel(camera, |u, v, ray, hit| {
+        let Some((toi, i)) = hit else { return };
+        let k = v * camera.width + u;
+        img.depth[k] = toi;
+        let Some((pose, cuboid, id)) = scene.shapes.get(i) else {
+            return;
+        };
+        img.instances[k] = *id;
+        // The face normal of the hit point, for shading.
+        let local = pose.inverse_transform_point(&ray.point_at(toi));
+        let h = cuboid.half_extents;
+        let mut axis = 0;
+        let mut best = f64::INFINITY;
+        for a in 0..3 {
+            let gap = h[a] - local[a].abs();
+            if gap < best {
+                best = gap;
+                axis = a;
             }
         }
+        let mut nl = Vector3::zeros();
+        nl[axis] = local[axis].signum();
+        let nw = pose.rotation * nl;
+        let shade = 0.35 + 0.65 * nw.dot(&ray.dir.normalize()).abs();
+        let base = if *id == 0 && axis == 2 && nl.z > 0.0 {
+            // the floor a little lighter than the walls
+            [200, 200, 200]
+        } else {
+            instance_color(*id)
+        };
+        for (out, c) in img.rgb[3 * k..3 * k + 3].iter_mut().zip(base) {
+            *out = (c as f64 * shade).round().clamp(0.0, 255.0) as u8;
+        }
+    });
+    Ok(img)
+}
+
+fn png_err(e: impl std::fmt::Display) -> EnvError {
+    EnvError::Png {
+        reason: e.to_string(),
     }
-    Ok(out)
+}
+
+/// Writes 16-bit greyscale or 8-bit RGB samples.
+fn write_png<W: Write>(
+    writer: W,
+    width: usize,
+    height: usize,
+    color: png::ColorType,
+    depth: png::BitDepth,
+    bytes: &[u8],
+) -> Result<(), EnvError> {
+    let (w32, h32) = (
+        u32::try_from(width).map_err(|_| png_err("width too large"))?,
+        u32::try_from(height).map_err(|_| png_err("height too large"))?,
+    );
+    let mut enc = png::Encoder::new(writer, w32, h32);
+    enc.set_color(color);
+    enc.set_depth(depth);
+    let mut wr = enc.write_header().map_err(png_err)?;
+    wr.write_image_data(bytes).map_err(png_err)?;
+    wr.finish().map_err(png_err)
+}
+
+fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, EnvError> {
+    let f = std::fs::File::create(path).map_err(|source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(std::io::BufWriter::new(f))
+}
+
+/// Writes an instance image (see [`RgbdImage::instances`]) as a 16-bit greyscale PNG of the raw
+/// ids.
+pub fn write_instances_png<W: Write>(
+    writer: W,
+    width: usize,
+    height: usize,
+    ids: &[u16],
+) -> Result<(), EnvError> {
+    if ids.len() != width * height || width == 0 || height == 0 {
+        return Err(EnvError::DepthImageSize {
+            got: ids.len(),
+            expected: width * height,
+            width,
+            height,
+        });
+    }
+    let bytes: Vec<u8> = ids.iter().flat_map(|v| v.to_be_bytes()).collect();
+    write_png(
+        writer,
+        width,
+        height,
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        &bytes,
+    )
+}
+
+/// Writes an instance image PNG to a file (see [`write_instances_png`]).
+pub fn write_instances_png_file(
+    path: &Path,
+    width: usize,
+    height: usize,
+    ids: &[u16],
+) -> Result<(), EnvError> {
+    write_instances_png(create_file(path)?, width, height, ids)
+}
+
+/// Reads a 16-bit greyscale PNG of raw values (an instance image, or depth in millimetres before
+/// conversion): `(width, height, values)`, row-major.
+pub fn read_png_u16<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvError> {
+    let decoder = png::Decoder::new(reader);
+    let mut reader = decoder.read_info().map_err(png_err)?;
+    let info = reader.info();
+    if info.bit_depth != png::BitDepth::Sixteen || info.color_type != png::ColorType::Grayscale {
+        return Err(png_err(format!(
+            "expected 16-bit greyscale, got {:?} {:?}",
+            info.bit_depth, info.color_type
+        )));
+    }
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut buf = vec![0u8; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).map_err(png_err)?;
+    let line = frame.line_size;
+    let mut out = Vec::with_capacity(w * h);
+    for v in 0..h {
+        let row = &buf[v * line..v * line + 2 * w];
+        out.extend(
+            row.chunks_exact(2)
+                .map(|b| u16::from_be_bytes([b[0], b[1]])),
+        );
+    }
+    Ok((w, h, out))
+}
+
+/// Writes an 8-bit RGB PNG (3 bytes per pixel, row-major) to a file, e.g. [`RgbdImage::rgb`].
+pub fn write_rgb_png_file(
+    path: &Path,
+    width: usize,
+    height: usize,
+    rgb: &[u8],
+) -> Result<(), EnvError> {
+    if rgb.len() != 3 * width * height || width == 0 || height == 0 {
+        return Err(EnvError::DepthImageSize {
+            got: rgb.len() / 3,
+            expected: width * height,
+            width,
+            height,
+        });
+    }
+    write_png(
+        create_file(path)?,
+        width,
+        height,
+        png::ColorType::Rgb,
+        png::BitDepth::Eight,
+        rgb,
+    )
 }

@@ -18,14 +18,16 @@
 //! - [`ExactBoxScene`]: the exact verification model (grasped box as an exact cuboid, tool as
 //!   capsules, against the exact boxes and bin) for checking plans beyond the capsule
 //!   approximation.
-//! - [`render_depth`]: a ray-cast depth renderer of boxes in a bin (for tests and the virtual
-//!   camera).
+//! - [`render_depth`] and [`render_rgbd`]: a ray-cast virtual RGB-D camera of boxes in a bin
+//!   (z-depth, per-pixel box ids, a shaded colour image).
+//! - [`sim`]: physics-simulated bins (rapier3d-f64): boxes dropped in layers, settled, and
+//!   taken out topmost-first as in a picking cycle.
 //!
 //! **What it is not for.** It knows nothing of robots, joints or trajectories: callers pass
 //! world-frame capsules (parry's [`Capsule`], the vocabulary shared with `bomp-robots`) and get
 //! distances, witness points and directions back; turning those into joint-space constraints
-//! (point Jacobians, CHOMP speed scaling, per-segment sums) is the planner's job. Scene generation
-//! (physics drops) and perception (box fitting, grasps) live elsewhere.
+//! (point Jacobians, CHOMP speed scaling, per-segment sums) is the planner's job. Perception (box
+//! fitting, grasps) lives elsewhere.
 //!
 //! # Frames and units
 //!
@@ -79,12 +81,14 @@ pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
 pub mod scene;
+pub mod sim;
 
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
 pub use depth::{
-    read_depth_png_mm, read_depth_png_mm_file, render_depth, write_depth_png_mm,
-    write_depth_png_mm_file, Camera, DepthSample, DepthSettings, EmptyCellPolicy,
-    InvalidDepthPolicy,
+    instance_color, read_depth_png_mm, read_depth_png_mm_file, read_png_u16, render_depth,
+    render_rgbd, write_depth_png_mm, write_depth_png_mm_file, write_instances_png,
+    write_instances_png_file, write_rgb_png_file, Camera, DepthSample, DepthSettings,
+    EmptyCellPolicy, InvalidDepthPolicy, RgbdImage,
 };
 pub use env::{Clearance, CollisionEnv};
 pub use error::EnvError;
@@ -97,6 +101,7 @@ pub use mesh::{
     SceneObject, PRIMITIVES_FORMAT,
 };
 pub use scene::{validate_boxes, Bin, BoxObject};
+pub use sim::{BinSimulation, BoxType, DropSettings, SimStats, PAPER_BOX_SIZES};
 
 /// Re-export of the parry capsule used as the query type.
 pub use parry3d_f64::shape::Capsule;
