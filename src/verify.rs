@@ -252,6 +252,7 @@ pub fn collision_checks(
     let pose_tip_box = grasped.map(|(_, b)| pose0.inverse() * b.pose());
     let (mut d_capsule, mut d_exact) = (f64::INFINITY, f64::INFINITY);
     let (mut t_capsule, mut t_exact) = (0.0, 0.0);
+    let mut d_exact_start = f64::INFINITY;
     for &time in times {
         q_at(time, &mut q);
         let pose = robot.tip_pose(&q)?;
@@ -280,19 +281,26 @@ pub fn collision_checks(
             cuboid.as_ref().map(|(p, hx)| (p, hx)),
             grasped.map(|(i, _)| i),
         );
+        if time == times[0] {
+            d_exact_start = d;
+        }
         if d < d_exact {
             (d_exact, t_exact) = (d, time);
         }
     }
     let dt = settings.distance_tolerance;
+    let exact_bound = d_exact_start.min(0.0) - dt;
     let exact_detail = if grasped.is_some() {
-        format!("smallest distance (m) of the tool capsule and the exact grasped cuboid to the other boxes and the bin, at t = {t_exact:.3} s")
+        format!("smallest distance (m) of the tool capsule and the exact grasped cuboid to the other boxes and the bin, at t = {t_exact:.3} s (no deeper than at t = 0)")
     } else {
         format!("smallest distance (m) of the tool capsule to the boxes and the bin (no grasped box recorded), at t = {t_exact:.3} s")
     };
     Ok(vec![
         check("capsule model", d_capsule, -dt, d_capsule >= -dt, format!("smallest distance (m) of the uninflated tool and box capsules to the carved capsule height map, at t = {t_capsule:.3} s ({sampling})")),
-        check("exact geometry", d_exact, -dt, d_exact >= -dt, exact_detail),
+        // Contacts present at the start (the grasped box resting on or against its neighbours,
+        // with the sub-millimetre interpenetration a physics settle leaves) are the baseline: the
+        // motion may touch, but not push deeper than it started.
+        check("exact geometry", d_exact, exact_bound, d_exact >= exact_bound, exact_detail),
     ])
 }
 

@@ -151,7 +151,7 @@ impl QpProblem {
         Ok(Self { p, q, a, l, u })
     }
 
-    /// `min 0` over one variable with no rows (a placeholder that needs no validation).
+    /// `min 0` over one variable with no rows: the smallest valid problem, used before a real one.
     #[cfg(feature = "conformance")]
     pub(crate) fn trivial() -> Self {
         Self {

@@ -711,3 +711,37 @@ pub(crate) fn finish(
     result.trajectory = Some(timed.trajectory);
     result.compute_s = started.elapsed().as_secs_f64();
 }
+
+/// Checks a waypoint list for the time parameterizations: at least two waypoints, the same
+/// non-zero number of joints in each, finite values. Returns the number of joints.
+pub(crate) fn check_waypoints<W: AsRef<[f64]>>(waypoints: &[W]) -> Result<usize, BaselineError> {
+    if waypoints.len() < 2 {
+        return Err(BaselineError::invalid(
+            "waypoints",
+            format!("has {} waypoints; give at least 2", waypoints.len()),
+        ));
+    }
+    let dof = waypoints[0].as_ref().len();
+    if dof == 0 {
+        return Err(BaselineError::invalid(
+            "waypoints",
+            "waypoints have no joints",
+        ));
+    }
+    for (k, w) in waypoints.iter().enumerate() {
+        let w = w.as_ref();
+        if w.len() != dof {
+            return Err(BaselineError::invalid(
+                format!("waypoints[{k}]"),
+                format!("has {} joints, waypoints[0] has {dof}", w.len()),
+            ));
+        }
+        if let Some((i, x)) = w.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(BaselineError::invalid(
+                format!("waypoints[{k}][{i}]"),
+                format!("is {x}; give finite joint values"),
+            ));
+        }
+    }
+    Ok(dof)
+}

@@ -64,34 +64,7 @@ impl RuckigSegments {
         max_acceleration: &[f64],
         max_jerk: &[f64],
     ) -> Result<Self, BaselineError> {
-        if waypoints.len() < 2 {
-            return Err(BaselineError::invalid(
-                "waypoints",
-                format!("has {} waypoints; give at least 2", waypoints.len()),
-            ));
-        }
-        let dof = waypoints[0].as_ref().len();
-        if dof == 0 {
-            return Err(BaselineError::invalid(
-                "waypoints",
-                "waypoints have no joints",
-            ));
-        }
-        for (k, w) in waypoints.iter().enumerate() {
-            let w = w.as_ref();
-            if w.len() != dof {
-                return Err(BaselineError::invalid(
-                    format!("waypoints[{k}]"),
-                    format!("has {} joints, waypoints[0] has {dof}", w.len()),
-                ));
-            }
-            if let Some((i, x)) = w.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-                return Err(BaselineError::invalid(
-                    format!("waypoints[{k}][{i}]"),
-                    format!("is {x}; give finite joint values"),
-                ));
-            }
-        }
+        let dof = super::check_waypoints(waypoints)?;
         check("max_velocity", max_velocity, dof)?;
         check("max_acceleration", max_acceleration, dof)?;
         check("max_jerk", max_jerk, dof)?;
