@@ -485,14 +485,7 @@ pub fn write_depth_png_mm<W: Write>(
     height: usize,
     depth_m: &[f64],
 ) -> Result<(), EnvError> {
-    if depth_m.len() != width * height || width == 0 || height == 0 {
-        return Err(EnvError::DepthImageSize {
-            got: depth_m.len(),
-            expected: width * height,
-            width,
-            height,
-        });
-    }
+    check_image_size(depth_m.len(), 1, width, height)?;
     let (w32, h32) = (
         u32::try_from(width).map_err(|_| EnvError::Png {
             reason: "width too large".into(),
@@ -532,11 +525,7 @@ pub fn write_depth_png_mm_file(
     height: usize,
     depth_m: &[f64],
 ) -> Result<(), EnvError> {
-    let f = std::fs::File::create(path).map_err(|source| EnvError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    write_depth_png_mm(std::io::BufWriter::new(f), width, height, depth_m)
+    write_depth_png_mm(create_file(path)?, width, height, depth_m)
 }
 
 /// Cuboids to ray-cast: boxes (instance ids 1, 2, …) then, optionally, the bin (id 0).
@@ -757,6 +746,24 @@ fn write_png<W: Write>(
     wr.finish().map_err(png_err)
 }
 
+/// `values` (with `per_pixel` values per pixel) must fill a non-empty `width × height` image.
+fn check_image_size(
+    values: usize,
+    per_pixel: usize,
+    width: usize,
+    height: usize,
+) -> Result<(), EnvError> {
+    if values != per_pixel * width * height || width == 0 || height == 0 {
+        return Err(EnvError::DepthImageSize {
+            got: values / per_pixel,
+            expected: width * height,
+            width,
+            height,
+        });
+    }
+    Ok(())
+}
+
 fn create_file(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, EnvError> {
     let f = std::fs::File::create(path).map_err(|source| EnvError::Io {
         path: path.to_path_buf(),
@@ -773,14 +780,7 @@ pub fn write_instances_png<W: Write>(
     height: usize,
     ids: &[u16],
 ) -> Result<(), EnvError> {
-    if ids.len() != width * height || width == 0 || height == 0 {
-        return Err(EnvError::DepthImageSize {
-            got: ids.len(),
-            expected: width * height,
-            width,
-            height,
-        });
-    }
+    check_image_size(ids.len(), 1, width, height)?;
     let bytes: Vec<u8> = ids.iter().flat_map(|v| v.to_be_bytes()).collect();
     write_png(
         writer,
@@ -836,14 +836,7 @@ pub fn write_rgb_png_file(
     height: usize,
     rgb: &[u8],
 ) -> Result<(), EnvError> {
-    if rgb.len() != 3 * width * height || width == 0 || height == 0 {
-        return Err(EnvError::DepthImageSize {
-            got: rgb.len() / 3,
-            expected: width * height,
-            width,
-            height,
-        });
-    }
+    check_image_size(rgb.len(), 3, width, height)?;
     write_png(
         create_file(path)?,
         width,
