@@ -5,7 +5,7 @@ use std::hint::black_box;
 use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::sqp::{CollisionModel, SegmentEnds};
 use bomp::{
-    planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, PlanningProblem, SearchMode,
+    planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, SearchMode,
     Workcell,
 };
 use bomp_solvers::{ClarabelBackend, QpBackend};
@@ -17,12 +17,7 @@ fn plan(c: &mut Criterion) {
     let pick = prepare_pick(&scene, &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )
+    let problem = pick.problem(&cell.robot)
     .unwrap();
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
@@ -47,16 +42,22 @@ fn plan(c: &mut Criterion) {
         });
     }
     group.finish();
-    // One segment's collision term: 50 samples x 3 capsules, analytic and finite-difference.
-    let model = CollisionModel {
-        robot: &cell.robot,
-        env: &pick.env,
-        capsules: &pick.capsules,
-        inflation: 0.01,
-        activation: 0.005,
-        speed_floor: 0.1,
-        samples: 50,
-    };
+    // One segment's collision term: 50 samples x (tool capsule + box cuboid), analytic and
+    // finite-difference, with the start contacts of the grasp.
+    let model = CollisionModel::new(
+        &cell.robot,
+        &pick.env,
+        &pick.capsules,
+        &pick.boxes,
+        0.01,
+        0.005,
+        0.1,
+        50,
+        0.01,
+        0.001,
+    );
+    let starts = model.find_start_contacts(&pick.start).unwrap();
+    let model = model.with_start_contacts(starts);
     let q1: Vec<f64> = pick
         .start
         .iter()

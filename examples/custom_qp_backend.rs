@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
-use bomp::{Planner, PlanningProblem, Workcell};
+use bomp::{Planner, Workcell};
 use bomp_solvers::{
     conformance, Capabilities, ClarabelBackend, ClarabelSettings, QpBackend, QpError, QpOutcome,
     QpProblem, QpUpdate,
@@ -64,12 +64,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let scene = Scene::stacked_fixture(cell.spec.bin, 5, 3);
     let pick = prepare_pick(&scene, &cell, &PickSettings::default())?.map_err(|f| f.to_string())?;
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )?;
+    let problem = pick.problem(&cell.robot)?;
     let backend = Counting::new(bomp::planner_clarabel_settings());
     let report = Planner::new(cell.robot.clone(), pick.env, backend).plan(&problem)?;
     let (solves, iters) = (

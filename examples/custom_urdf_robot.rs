@@ -5,7 +5,7 @@
 //! `cargo run --release --example custom_urdf_robot`
 
 use bomp::{planner_clarabel_settings, PlanStatus, Planner, PlanningProblem};
-use bomp_environments::{Capsule, Clearance, CollisionEnv};
+use bomp_environments::{Capsule, Clearance, CollisionEnv, Contact, QueryShape};
 use bomp_robots::{DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, SerialChain, Tool};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use nalgebra::{Point3, Vector3};
@@ -39,6 +39,36 @@ impl CollisionEnv for Table {
             move_up: false,
             obstacle: 0,
         })
+    }
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        // The lowest point of the shape (capsule end or box corner) against the plane z = 0.
+        let (low, radius) = match shape {
+            QueryShape::Capsule(c) => {
+                let (a, b) = (c.segment.a, c.segment.b);
+                (if a.z <= b.z { a } else { b }, c.radius)
+            }
+            QueryShape::Cuboid(b) => {
+                let corners = b.corners();
+                let low = corners
+                    .iter()
+                    .copied()
+                    .min_by(|p, q| p.z.total_cmp(&q.z))
+                    .unwrap_or(Point3::origin());
+                (low, b.radius)
+            }
+        };
+        let distance = low.z - radius;
+        if distance < max_distance {
+            out.push(Contact {
+                distance,
+                point: low,
+                env_point: Point3::new(low.x, low.y, 0.0),
+                gradient: Vector3::z(),
+                move_up: false,
+                obstacle: 0,
+            });
+        }
     }
     fn name(&self) -> &str {
         "table"

@@ -5,7 +5,7 @@
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::warmstart::{WarmStart, WarmStartRequest, WarmStarter};
-use bomp::{planner_clarabel_settings, PlanError, Planner, PlanningProblem, Trajectory, Workcell};
+use bomp::{planner_clarabel_settings, PlanError, Planner, Trajectory, Workcell};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
 /// Straight lines in joint space through a raised via point.
@@ -61,12 +61,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let scene = Scene::stacked_fixture(cell.spec.bin, 3, 3);
     let pick = prepare_pick(&scene, &cell, &PickSettings::default())?.map_err(|f| f.to_string())?;
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )?;
+    let problem = pick.problem(&cell.robot)?;
     let mut planner = Planner::new(
         cell.robot.clone(),
         pick.env,

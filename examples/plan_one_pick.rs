@@ -3,7 +3,7 @@
 //! `cargo run --release --example plan_one_pick`
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
-use bomp::{PlanStatus, Planner, PlanningProblem, Workcell};
+use bomp::{PlanStatus, Planner, Workcell};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
 /// Plans the pick and prints the result.
@@ -24,12 +24,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     };
     println!("grasp {:?}, carved {} cells", pick.grasp, pick.carved.len());
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )?;
+    let problem = pick.problem(&cell.robot)?;
     let mut planner = Planner::new(
         cell.robot.clone(),
         pick.env,

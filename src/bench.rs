@@ -8,13 +8,13 @@ use bomp_solvers::QpBackend;
 use serde::Serialize;
 
 use crate::baselines::{rrt_star, up_over_down, RrtSettings, UodSettings};
-use crate::scene::{prepare_pick, Pick, PickSettings, Scene};
+use crate::scene::{prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene, SceneImages};
 use crate::timeopt::rest_to_rest_time;
-use crate::verify::{verify_timed, VerifySettings};
+use crate::verify::{verify_timed, CollisionInput, VerifySettings};
 use crate::warmstart::LinearWarmStart;
 use crate::{
     planner_clarabel_settings, BompError, LoadedWorkcell, PlanStatus, Planner, PlannerSettings,
-    PlanningProblem, SearchMode,
+    SearchMode,
 };
 
 /// A method of the benchmark.
@@ -133,6 +133,8 @@ pub struct BenchSettings {
     pub seeds: u64,
     /// Verification sampling period for sampled trajectories, s (default: 0.002).
     pub verify_period: f64,
+    /// How the grasped box is modelled, for every method and the verification (default: cuboid).
+    pub box_model: BoxModel,
 }
 
 impl Default for BenchSettings {
@@ -141,6 +143,7 @@ impl Default for BenchSettings {
             methods: Method::ALL.to_vec(),
             seeds: 3,
             verify_period: 0.002,
+            box_model: BoxModel::Cuboid,
         }
     }
 }
@@ -184,12 +187,13 @@ pub fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, BompError> {
     Ok(files)
 }
 
-/// Runs `method` on one prepared pick.
+/// Runs `method` on one prepared pick (`images`: the scene's frame when carving used it).
 pub fn run_method(
     method: Method,
     scene_name: &str,
     scene: &Scene,
     pick: &Pick,
+    images: Option<&SceneImages>,
     cell: &LoadedWorkcell,
     settings: &BenchSettings,
 ) -> Result<Vec<BenchRecord>, BompError> {
@@ -208,12 +212,17 @@ pub fn run_method(
      -> Result<BenchRecord, BompError> {
         let (mut success, mut exact_ok, mut failed) = (false, false, Vec::new());
         if let (true, Some(t)) = (solved, traj) {
+            let input = CollisionInput {
+                capsules: &pick.capsules,
+                boxes: &pick.boxes,
+                box_model: pick.box_model,
+                grasped_box: grasped,
+                images,
+            };
             let report = verify_timed(
                 scene,
                 t,
-                &pick.capsules,
-                0.01,
-                grasped,
+                &input,
                 &pick.goal,
                 cell,
                 settings.verify_period,
@@ -256,13 +265,9 @@ pub fn run_method(
     match method {
         Method::Bomp | Method::BompNh => {}
         Method::BompFf | Method::BompT160 | Method::BompCold => {
-            let problem = PlanningProblem::new(
-                robot,
-                pick.start.clone(),
-                pick.goal.clone(),
-                pick.capsules.clone(),
-            )
-            .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+            let problem = pick
+                .problem(robot)
+                .map_err(|e| BompError::invalid("problem", e.to_string()))?;
             let ps = match method {
                 Method::BompT160 => PlannerSettings {
                     retime: false,
@@ -275,6 +280,7 @@ pub fn run_method(
                 },
                 _ => PlannerSettings::default(),
             };
+            let ps = pick.box_model.planner_settings(ps);
             let mut planner = Planner::new(
                 robot.clone(),
                 pick.env.clone(),
@@ -298,7 +304,9 @@ pub fn run_method(
         }
         Method::Uod => {
             let started = Instant::now();
-            let r = up_over_down(robot, &pick.env, pick, &UodSettings::default())
+            let mut us = UodSettings::default();
+            us.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
+            let r = up_over_down(robot, &pick.env, pick, &us)
                 .map_err(|e| BompError::invalid("up-over-down", e.to_string()))?;
             let compute = started.elapsed().as_secs_f64();
             out.push(record(
@@ -315,11 +323,12 @@ pub fn run_method(
         Method::Rrt1s | Method::Rrt10s => {
             let budget = if method == Method::Rrt1s { 1.0 } else { 10.0 };
             for seed in 0..settings.seeds.max(1) {
-                let rs = RrtSettings {
+                let mut rs = RrtSettings {
                     seed: seed + 1,
                     time_budget: budget,
                     ..RrtSettings::default()
                 };
+                rs.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
                 let started = Instant::now();
                 let r = rrt_star(robot, &pick.env, pick, &rs)
                     .map_err(|e| BompError::invalid("rrt*", e.to_string()))?;
@@ -340,12 +349,74 @@ pub fn run_method(
     Ok(out)
 }
 
-/// Loads and prepares one scene; `None` when it has no feasible grasp (excluded, as in the paper).
-pub fn load_pick(path: &Path, cell: &LoadedWorkcell) -> Result<Option<(Scene, Pick)>, BompError> {
+/// How one scene file was prepared for the benchmark.
+pub enum LoadedPick {
+    /// A pick with a feasible grasp.
+    Ready {
+        /// The scene.
+        scene: Scene,
+        /// The pick.
+        pick: Box<Pick>,
+        /// The scene's frame (depth + instance ids), when found beside the scene file.
+        images: Option<SceneImages>,
+    },
+    /// The grasp is feasible but the scene is inconsistent (the target box penetrates a
+    /// neighbour, the floor or a wall deeper than the scene tolerance): every method ends
+    /// `start_in_collision` on it.
+    Inconsistent(String),
+    /// No feasible grasp (excluded, as in the paper).
+    NoGrasp,
+}
+
+/// Loads and prepares one scene with `box_model`, carving by the instance image beside the
+/// scene file when there is one.
+pub fn load_pick(
+    path: &Path,
+    cell: &LoadedWorkcell,
+    box_model: BoxModel,
+) -> Result<LoadedPick, BompError> {
     let scene = Scene::from_file(path)?;
-    Ok(prepare_pick(&scene, cell, &PickSettings::default())?
-        .ok()
-        .map(|p| (scene, p)))
+    let images = SceneImages::load_beside(path, &cell.spec.camera.camera(&scene.bin)?)?;
+    let settings = PickSettings {
+        box_model,
+        ..PickSettings::default()
+    };
+    Ok(
+        match prepare_pick_with_images(&scene, cell, &settings, images.as_ref())? {
+            Ok(p) => LoadedPick::Ready {
+                scene,
+                pick: Box::new(p),
+                images,
+            },
+            Err(f @ PickFailure::InconsistentScene { .. }) => LoadedPick::Inconsistent(f.to_string()),
+            Err(_) => LoadedPick::NoGrasp,
+        },
+    )
+}
+
+/// The records of `method` on a scene whose start is inconsistent: `start_in_collision`.
+pub fn inconsistent_records(method: Method, scene_name: &str, seeds: u64) -> Vec<BenchRecord> {
+    let n = if matches!(method, Method::Rrt1s | Method::Rrt10s) {
+        seeds.max(1)
+    } else {
+        1
+    };
+    (0..n)
+        .map(|k| BenchRecord {
+            scene: scene_name.to_string(),
+            method,
+            seed: if n > 1 || matches!(method, Method::Rrt1s | Method::Rrt10s) { k + 1 } else { 0 },
+            status: "start_in_collision".into(),
+            success: false,
+            exact_ok: false,
+            compute_s: 0.0,
+            execution_s: None,
+            max_jerk: None,
+            jerk_limited: None,
+            time_ratio: None,
+            failed_checks: vec!["inconsistent scene".into()],
+        })
+        .collect()
 }
 
 fn mean_std(xs: &[f64]) -> Option<(f64, f64)> {
@@ -417,6 +488,23 @@ pub fn markdown_table(
             100.0 * exact as f64 / rs.len() as f64,
             f(mean_std(&ratio)),
         ));
+    }
+    s.push_str("\nStatuses (runs per status; `success` needs `solved` and every verification check):\n\n");
+    for &m in methods {
+        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m).collect();
+        if rs.is_empty() {
+            continue;
+        }
+        let mut counts: Vec<(String, usize)> = Vec::new();
+        for r in &rs {
+            match counts.iter_mut().find(|(k, _)| *k == r.status) {
+                Some((_, c)) => *c += 1,
+                None => counts.push((r.status.clone(), 1)),
+            }
+        }
+        counts.sort();
+        let text: Vec<String> = counts.iter().map(|(k, c)| format!("{k} {c}")).collect();
+        s.push_str(&format!("- {}: {} of {}\n", m.name(), text.join(", "), rs.len()));
     }
     s
 }

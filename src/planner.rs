@@ -87,8 +87,8 @@ pub struct PlanMetrics {
     pub collision_s: f64,
     /// Durations tried, in order.
     pub trials: Vec<Trial>,
-    /// Smallest distance between the (uninflated) robot capsules and the environment over the
-    /// densely sampled result, m, capped at [`CLEARANCE_HORIZON`](crate::CLEARANCE_HORIZON) (`None` without a result).
+    /// Smallest distance between the (uninflated) robot shapes and the environment over the
+    /// densely sampled result, start contacts excluded (the obstacles the box started touching), m, capped at [`CLEARANCE_HORIZON`](crate::CLEARANCE_HORIZON) (`None` without a result).
     pub min_clearance: Option<f64>,
     /// The warm starter's name.
     pub warm_start: String,
@@ -103,6 +103,9 @@ pub struct PlanReport {
     pub trajectory: Option<Trajectory>,
     /// Counters and timings.
     pub metrics: PlanMetrics,
+    /// For `start_in_collision` and `goal_in_collision`: which shape penetrates which obstacle,
+    /// and how deep.
+    pub detail: Option<String>,
 }
 
 /// Progress of a plan, given to the observer after every duration tried.
@@ -266,26 +269,54 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 status,
                 trajectory: traj,
                 metrics,
+                detail: None,
             }
         };
         let tol = settings.acceptance_tolerance;
-        if sqp.model().config_distance(problem.start(), 0.05)? < -tol {
-            return Ok(finish(
-                PlanStatus::StartInCollision,
-                None,
-                sqp.stats,
-                metrics,
-                None,
-            ));
+        // Start contacts: every pair closer than the activation distance at the grasp. A tool
+        // that penetrates is a start in collision; with `start_contacts` on, every other pair
+        // (the box on its support, against a neighbour or a wall) may only separate.
+        let at_start = sqp.model().config_contacts(problem.start(), 0.0)?;
+        let blocking = at_start
+            .iter()
+            .filter(|c| {
+                c.contact.distance < -tol
+                    && (!settings.start_contacts
+                        || sqp.model().shape_role(c.shape) == bomp_robots::CapsuleRole::Tool)
+            })
+            .min_by(|a, b| a.contact.distance.total_cmp(&b.contact.distance));
+        if let Some(c) = blocking {
+            let detail = format!(
+                "{} penetrates obstacle {} ({}) by {:.4} m at the start (inflated by {} m)",
+                sqp.model().shape_name(c.shape),
+                c.contact.obstacle,
+                sqp.model().env.name(),
+                -c.contact.distance,
+                settings.inflation
+            );
+            let mut r = finish(PlanStatus::StartInCollision, None, sqp.stats, metrics, None);
+            r.detail = Some(detail);
+            return Ok(r);
         }
-        if sqp.model().config_distance(problem.goal(), 0.05)? < -tol {
-            return Ok(finish(
-                PlanStatus::GoalInCollision,
-                None,
-                sqp.stats,
-                metrics,
-                None,
-            ));
+        if settings.start_contacts {
+            let starts = sqp.model().find_start_contacts(problem.start())?;
+            sqp.set_start_contacts(starts);
+        }
+        let goal_contacts = sqp.model().config_contacts(problem.goal(), 0.0)?;
+        if let Some(c) = goal_contacts
+            .iter()
+            .filter(|c| c.contact.distance < -tol)
+            .min_by(|a, b| a.contact.distance.total_cmp(&b.contact.distance))
+        {
+            let detail = format!(
+                "{} penetrates obstacle {} by {:.4} m at the goal",
+                sqp.model().shape_name(c.shape),
+                c.contact.obstacle,
+                -c.contact.distance
+            );
+            let mut r = finish(PlanStatus::GoalInCollision, None, sqp.stats, metrics, None);
+            r.detail = Some(detail);
+            return Ok(r);
         }
 
         let lower = t_step_lower_bound(problem.start(), problem.goal(), self.robot.limits(), h);
@@ -390,11 +421,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 }
             }
         }
-        let clearance = sqp.model().min_distance_dense(
-            &best,
-            settings.verify_samples_per_segment,
-            CLEARANCE_HORIZON,
-        )? + settings.inflation;
+        let clearance = sqp
+            .model()
+            .dense_check(&best, settings.verify_samples_per_segment, CLEARANCE_HORIZON)?
+            .min_clearance
+            + settings.inflation;
         Ok(finish(
             PlanStatus::Solved,
             Some(best),

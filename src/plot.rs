@@ -20,8 +20,11 @@ pub struct PlotInput<'a> {
     pub robot: &'a dyn Robot,
     /// The limits to draw.
     pub limits: &'a JointLimits,
-    /// Capsules on the tip link (the box path is the mean of the box capsules' centres).
+    /// Capsules on the tip link (with the capsule box model, the box path is the mean of the box
+    /// capsules' centres).
     pub capsules: &'a [AttachedCapsule],
+    /// Boxes on the tip link (the grasped box as its cuboid: the box path is its centre).
+    pub boxes: &'a [bomp_robots::AttachedBox],
     /// Tip-frame offset of the suction point along z, m (tool length).
     pub tool_length: f64,
     /// The (carved) environment.
@@ -142,6 +145,7 @@ fn paths(
         .iter()
         .filter(|c| c.role == CapsuleRole::Box)
         .collect();
+    let mut scratch = Vec::new();
     for seg in 0..t.horizon() {
         for k in 0..=per {
             if k == 0 && seg > 0 {
@@ -151,7 +155,9 @@ fn paths(
             let pose = input.robot.tip_pose(&q)?;
             times.push((seg as f64 + k as f64 / per as f64) * t.t_step);
             tips.push(pose * Point3::new(0.0, 0.0, input.tool_length));
-            if !box_caps.is_empty() {
+            if let Some(b) = input.boxes.first() {
+                boxes.push(pose * Point3::from(b.pose_link_box.translation.vector));
+            } else if !box_caps.is_empty() {
                 let c = box_caps
                     .iter()
                     .map(|c| (c.capsule.segment.a.coords + c.capsule.segment.b.coords) * 0.5)
@@ -159,10 +165,20 @@ fn paths(
                     / box_caps.len() as f64;
                 boxes.push(pose * Point3::from(c));
             }
-            let d = input
+            let caps = input
                 .capsules
                 .iter()
-                .filter_map(|c| input.env.clearance(&c.to_world(&pose, 0.0), 0.5))
+                .map(|c| bomp_environments::QueryShape::Capsule(c.to_world(&pose, 0.0)));
+            let cuboids = input.boxes.iter().map(|b| {
+                bomp_environments::QueryShape::Cuboid(bomp_environments::OrientedBox {
+                    pose: b.world_pose(&pose),
+                    half_extents: b.half_extents,
+                    radius: b.radius,
+                })
+            });
+            let d = caps
+                .chain(cuboids)
+                .filter_map(|s| input.env.closest_contact(&s, 0.5, &mut scratch))
                 .map(|c| c.distance)
                 .fold(0.5, f64::min);
             clear.push(d);

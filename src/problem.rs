@@ -1,6 +1,6 @@
 //! A planning problem: start and goal configurations and the capsules carried by the tip link.
 
-use bomp_robots::{AttachedCapsule, Robot};
+use bomp_robots::{AttachedBox, AttachedCapsule, Robot};
 use serde::{Deserialize, Serialize};
 
 use crate::PlanError;
@@ -23,6 +23,7 @@ pub struct PlanningProblem {
     start: Vec<f64>,
     goal: Vec<f64>,
     capsules: Vec<AttachedCapsule>,
+    boxes: Vec<AttachedBox>,
     grasp: Option<GraspRecord>,
 }
 
@@ -72,8 +73,22 @@ impl PlanningProblem {
             start,
             goal,
             capsules,
+            boxes: Vec::new(),
             grasp: None,
         })
+    }
+
+    /// Adds oriented boxes fixed to links (the grasped box as its real cuboid). Errors name the
+    /// box with a non-finite or negative size, pose or radius.
+    pub fn with_boxes(mut self, boxes: Vec<AttachedBox>) -> Result<Self, PlanError> {
+        for (i, b) in boxes.iter().enumerate() {
+            b.validate().map_err(|e| PlanError::Invalid {
+                what: format!("boxes[{i}]"),
+                message: e.to_string(),
+            })?;
+        }
+        self.boxes = boxes;
+        Ok(self)
     }
 
     /// Attaches the grasp record written into the trajectory file.
@@ -93,6 +108,10 @@ impl PlanningProblem {
     /// Capsules fixed to the tip link.
     pub fn capsules(&self) -> &[AttachedCapsule] {
         &self.capsules
+    }
+    /// Oriented boxes fixed to links.
+    pub fn boxes(&self) -> &[AttachedBox] {
+        &self.boxes
     }
     /// The grasp record, if any.
     pub fn grasp(&self) -> Option<&GraspRecord> {

@@ -3,9 +3,10 @@
 use std::path::Path;
 
 use bomp_environments::{
-    Bin, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, GridSpec, HeightMap, HeightMapJson,
+    Bin, BoxObject, Camera, CapsuleHeightMapEnv, CapsuleModelSettings, ExactBoxScene,
+    ExactObstacle, GridSpec, HeightMap, HeightMapJson,
 };
-use bomp_robots::{AttachedCapsule, GraspedBox, Robot, Tool};
+use bomp_robots::{AttachedBox, AttachedCapsule, GraspedBox, Robot, Tool};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -147,7 +148,110 @@ impl Scene {
     }
 }
 
-/// Everything one pick needs: the carved environment, start and goal, capsules, the grasp.
+/// How the grasped box is modelled for collisions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoxModel {
+    /// The box as its real cuboid (rounded by the inflation); only the cells whose top is the
+    /// box are carved, to the box's lowest point; start contacts may only separate (default).
+    #[default]
+    Cuboid,
+    /// The paper's model: capsules bounding the box (over-reaching it by up to their radius),
+    /// carving every column they touch down to the floor, and any penetration at the start is
+    /// `start_in_collision` (the ablation).
+    Capsules,
+}
+
+impl BoxModel {
+    /// The command-line / file name.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            BoxModel::Cuboid => "cuboid",
+            BoxModel::Capsules => "capsules",
+        }
+    }
+
+    /// Parses `cuboid` or `capsules`.
+    pub fn parse(s: &str) -> Result<Self, BompError> {
+        match s {
+            "cuboid" => Ok(BoxModel::Cuboid),
+            "capsules" => Ok(BoxModel::Capsules),
+            other => Err(BompError::invalid(
+                "--box-model",
+                format!("unknown box model '{other}'; choose cuboid or capsules"),
+            )),
+        }
+    }
+
+    /// Planner settings for this model: start contacts on for the cuboid, off (the paper) for
+    /// the capsules.
+    pub fn planner_settings(&self, base: crate::PlannerSettings) -> crate::PlannerSettings {
+        crate::PlannerSettings {
+            start_contacts: *self == BoxModel::Cuboid,
+            ..base
+        }
+    }
+}
+
+/// The overhead frame a scene was rendered with (depth and per-pixel instance ids), for carving
+/// by the instance image.
+#[derive(Clone, Debug)]
+pub struct SceneImages {
+    /// The camera that took it.
+    pub camera: Camera,
+    /// z-depth, m (0 = invalid), row-major.
+    pub depth: Vec<f64>,
+    /// Instance ids: `i + 1` for `boxes[i]`, anything else for the bin, floor or nothing.
+    pub instances: Vec<u16>,
+}
+
+impl SceneImages {
+    /// Loads `STEM_depth.png` (16-bit millimetres) and `STEM_instances.png` (8- or 16-bit ids)
+    /// beside the scene file `STEM.json`, when both exist; `Ok(None)` otherwise. The images must
+    /// be of the workcell camera's size.
+    pub fn load_beside(scene_path: &Path, camera: &Camera) -> Result<Option<Self>, BompError> {
+        let (Some(dir), Some(stem)) = (scene_path.parent(), scene_path.file_stem()) else {
+            return Ok(None);
+        };
+        let stem = stem.to_string_lossy();
+        let dpath = dir.join(format!("{stem}_depth.png"));
+        let ipath = dir.join(format!("{stem}_instances.png"));
+        if !(dpath.is_file() && ipath.is_file()) {
+            return Ok(None);
+        }
+        let env_err = |p: &Path, e: bomp_environments::EnvError| BompError::Parse {
+            path: p.to_path_buf(),
+            message: e.to_string(),
+        };
+        let (w, h, depth) = bomp_environments::read_depth_png_mm_file(&dpath)
+            .map_err(|e| env_err(&dpath, e))?;
+        let file = std::fs::File::open(&ipath).map_err(|source| BompError::Io {
+            action: "read",
+            path: ipath.clone(),
+            source,
+        })?;
+        let (wi, hi, instances) = bomp_environments::read_png_ids(std::io::BufReader::new(file))
+            .map_err(|e| env_err(&ipath, e))?;
+        for (p, (ww, hh)) in [(&dpath, (w, h)), (&ipath, (wi, hi))] {
+            if (ww, hh) != (camera.width, camera.height) {
+                return Err(BompError::Parse {
+                    path: p.clone(),
+                    message: format!(
+                        "is {ww}x{hh} pixels but the workcell camera is {}x{}",
+                        camera.width, camera.height
+                    ),
+                });
+            }
+        }
+        Ok(Some(SceneImages {
+            camera: camera.clone(),
+            depth,
+            instances,
+        }))
+    }
+}
+
+/// Everything one pick needs: the carved environment, start and goal, shapes, the grasp.
 #[derive(Clone, Debug)]
 pub struct Pick {
     /// The carved, padded capsule height map.
@@ -156,8 +260,12 @@ pub struct Pick {
     pub start: Vec<f64>,
     /// The drop-off configuration, rad.
     pub goal: Vec<f64>,
-    /// Tool and grasped-box capsules in the tip frame.
+    /// Capsules in the tip frame: the tool, plus the box's capsules with [`BoxModel::Capsules`].
     pub capsules: Vec<AttachedCapsule>,
+    /// The grasped box as its cuboid in the tip frame (with [`BoxModel::Cuboid`]; else empty).
+    pub boxes: Vec<AttachedBox>,
+    /// The box model used.
+    pub box_model: BoxModel,
     /// The grasp.
     pub grasp: GraspRecord,
     /// The grasped box in the tip frame.
@@ -166,11 +274,34 @@ pub struct Pick {
     pub carved: Vec<(usize, usize)>,
 }
 
+impl Pick {
+    /// The planning problem of this pick: start, goal, the tool (and box) capsules, the box
+    /// cuboid when modelled so, and the grasp record.
+    pub fn problem(&self, robot: &dyn Robot) -> Result<crate::PlanningProblem, crate::PlanError> {
+        Ok(crate::PlanningProblem::new(
+            robot,
+            self.start.clone(),
+            self.goal.clone(),
+            self.capsules.clone(),
+        )?
+        .with_boxes(self.boxes.clone())?
+        .with_grasp(self.grasp.clone()))
+    }
+}
+
 /// Why no pick could be set up for a scene (an outcome, reported as such).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum PickFailure {
     /// The scene has no boxes to pick.
     NoBoxes,
+    /// The target box penetrates another obstacle deeper than the scene tolerance (exact
+    /// geometry): the scene is inconsistent, so no plan can start from it.
+    InconsistentScene {
+        /// What the target box penetrates (`box 3`, `the bin floor`, `bin wall 2`).
+        other: String,
+        /// Penetration depth, m.
+        depth: f64,
+    },
     /// No face of the target box has a reachable, collision-free suction grasp.
     NoFeasibleGrasp {
         /// Why each candidate was rejected.
@@ -184,6 +315,10 @@ impl std::fmt::Display for PickFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             PickFailure::NoBoxes => write!(f, "the scene has no boxes to pick"),
+            PickFailure::InconsistentScene { other, depth } => write!(
+                f,
+                "inconsistent scene: the target box penetrates {other} by {depth:.4} m (exact geometry)"
+            ),
             PickFailure::NoFeasibleGrasp { reasons } => {
                 write!(f, "no feasible grasp: {}", reasons.join("; "))
             }
@@ -205,6 +340,14 @@ pub struct PickSettings {
     pub inflation: f64,
     /// Acceptance tolerance of the planner, m.
     pub tolerance: f64,
+    /// How the grasped box is modelled (default: cuboid).
+    pub box_model: BoxModel,
+    /// Height tolerance of carving only the target, m (default:
+    /// [`DEFAULT_CARVE_TOLERANCE`](bomp_environments::DEFAULT_CARVE_TOLERANCE), 3 mm).
+    pub carve_tolerance: f64,
+    /// A target box penetrating another box, the floor or a wall deeper than this (exact
+    /// geometry) makes the scene inconsistent, m (default: 0.005; settled physics leaves ≤ 2 mm).
+    pub scene_tolerance: f64,
 }
 
 impl Default for PickSettings {
@@ -215,8 +358,97 @@ impl Default for PickSettings {
             capsule_model: CapsuleModelSettings::default(),
             inflation: 0.01,
             tolerance: 0.01,
+            box_model: BoxModel::Cuboid,
+            carve_tolerance: bomp_environments::DEFAULT_CARVE_TOLERANCE,
+            scene_tolerance: 0.005,
         }
     }
+}
+
+/// The target box's deepest penetration of another obstacle (exact geometry), if deeper than
+/// `tolerance`.
+pub fn inconsistent_target(
+    scene: &Scene,
+    target: usize,
+    tolerance: f64,
+) -> Result<Option<PickFailure>, BompError> {
+    let exact = ExactBoxScene::new(&scene.boxes, Some(&scene.bin))
+        .map_err(|e| BompError::invalid("scene", e.to_string()))?;
+    let b = &scene.boxes[target];
+    let q = [bomp_environments::VerifyShape::Cuboid {
+        pose: b.pose(),
+        half_extents: b.half_extents(),
+    }];
+    Ok(exact
+        .closest(&q, Some(target), -tolerance)
+        .map(|p| PickFailure::InconsistentScene {
+            other: obstacle_name(p.obstacle),
+            depth: -p.distance,
+        }))
+}
+
+/// A readable name of an exact obstacle.
+pub fn obstacle_name(o: ExactObstacle) -> String {
+    match o {
+        ExactObstacle::Box(i) => format!("box {i}"),
+        ExactObstacle::BinFloor => "the bin floor".into(),
+        ExactObstacle::BinWall(k) => format!("bin wall {k}"),
+    }
+}
+
+/// The planner's collision environment for a pick: the padded capsule height map of `scene`,
+/// carved for the grasped box as `model` says — only the target's cells (from `images` when
+/// given, else from the box poses) for the cuboid, every column the inflated box capsules touch
+/// (the paper) for the capsules. Returns the environment and the carved cells.
+pub fn pick_environment(
+    scene: &Scene,
+    target: usize,
+    pose_world_tip: &nalgebra::Isometry3<f64>,
+    grasped: &GraspedBox,
+    settings: &PickSettings,
+    images: Option<&SceneImages>,
+) -> Result<(CapsuleHeightMapEnv, Vec<(usize, usize)>), BompError> {
+    let map = scene.height_map(settings.rows, settings.cols)?;
+    let mut env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &settings.capsule_model)
+        .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
+    let env_err = |e: bomp_environments::EnvError| BompError::invalid("carving", e.to_string());
+    let carved = match settings.box_model {
+        BoxModel::Capsules => {
+            let world: Vec<_> = grasped
+                .default_capsules()
+                .iter()
+                .map(|c| c.to_world(pose_world_tip, settings.inflation))
+                .collect();
+            env.carve(&world, 0.0)
+        }
+        BoxModel::Cuboid => {
+            let cells = match images {
+                Some(img) => {
+                    bomp_environments::target_cells_from_instances(
+                        env.height_map(),
+                        &img.depth,
+                        &img.instances,
+                        &img.camera,
+                        u16::try_from(target + 1).map_err(|_| {
+                            BompError::invalid("target_box", "too large for an instance id")
+                        })?,
+                        Some(&scene.boxes[target]),
+                        settings.carve_tolerance,
+                    )
+                    .map_err(env_err)?
+                }
+                None => bomp_environments::target_cells_from_pose(
+                    env.height_map(),
+                    &scene.boxes,
+                    target,
+                    settings.carve_tolerance,
+                )
+                .map_err(env_err)?,
+            };
+            env.carve_cells(&cells)
+        }
+    };
+    Ok((env, carved))
 }
 
 /// The goal configuration of the workcell's drop-off (tool pointing down at the drop-off point).
@@ -243,9 +475,25 @@ pub fn prepare_pick(
     cell: &LoadedWorkcell,
     settings: &PickSettings,
 ) -> Result<Result<Pick, PickFailure>, BompError> {
+    prepare_pick_with_images(scene, cell, settings, None)
+}
+
+/// [`prepare_pick`], carving by the scene's instance image when `images` is given (see
+/// [`pick_environment`]).
+pub fn prepare_pick_with_images(
+    scene: &Scene,
+    cell: &LoadedWorkcell,
+    settings: &PickSettings,
+    images: Option<&SceneImages>,
+) -> Result<Result<Pick, PickFailure>, BompError> {
     let Some(target) = scene.target_box.or_else(|| scene.topmost_box()) else {
         return Ok(Err(PickFailure::NoBoxes));
     };
+    if settings.box_model == BoxModel::Cuboid {
+        if let Some(f) = inconsistent_target(scene, target, settings.scene_tolerance)? {
+            return Ok(Err(f));
+        }
+    }
     let goal = match &scene.goal_q {
         Some(g) => g.clone(),
         None => match dropoff_goal(cell) {
@@ -253,9 +501,6 @@ pub fn prepare_pick(
             Err(f) => return Ok(Err(f)),
         },
     };
-    let map = scene.height_map(settings.rows, settings.cols)?;
-    let base_env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &settings.capsule_model)
-        .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
     let b = &scene.boxes[target];
     let pose_box = b.pose();
     let half = b.half_extents();
@@ -307,29 +552,32 @@ pub fn prepare_pick(
             size: b.half_extents() * 2.0,
             pose_tip_box: tip.inverse() * pose_box,
         };
-        let box_caps = grasped.default_capsules();
-        let world: Vec<_> = box_caps
-            .iter()
-            .map(|c| c.to_world(&tip, settings.inflation))
-            .collect();
-        let mut env = base_env.clone();
-        let carved = env.carve(&world, 0.0);
+        let (env, carved) = pick_environment(scene, target, &tip, &grasped, settings, images)?;
         // As in the paper, a grasp is rejected when the *robot* (the tool) would collide; the
-        // grasped box's capsules over-reach its real faces (by their radius plus the inflation),
-        // so a box resting against a wall is kept here and left to the planner, which reports
-        // `start_in_collision` when its capsule model cannot represent the start.
+        // grasped box's own start contacts are the planner's business (they may only separate;
+        // with the paper's capsule model a box whose capsules cannot represent the start is
+        // `start_in_collision`).
         let tool_caps = tool.capsules();
-        let mut capsules = tool_caps.clone();
-        capsules.extend(box_caps);
-        let model = CollisionModel {
-            robot: &cell.robot,
-            env: &env,
-            capsules: &tool_caps,
-            inflation: settings.inflation,
-            activation: 0.0,
-            speed_floor: 0.0,
-            samples: 1,
+        let (capsules, boxes) = match settings.box_model {
+            BoxModel::Capsules => {
+                let mut c = tool_caps.clone();
+                c.extend(grasped.default_capsules());
+                (c, Vec::new())
+            }
+            BoxModel::Cuboid => (tool_caps.clone(), vec![grasped.cuboid()]),
         };
+        let model = CollisionModel::new(
+            &cell.robot,
+            &env,
+            &tool_caps,
+            &[],
+            settings.inflation,
+            0.0,
+            0.0,
+            1,
+            settings.tolerance,
+            0.0,
+        );
         let d = model
             .config_distance(&start, 0.05)
             .map_err(|e| BompError::invalid("grasp", e.to_string()))?;
@@ -350,6 +598,8 @@ pub fn prepare_pick(
             start,
             goal,
             capsules,
+            boxes,
+            box_model: settings.box_model,
             grasp,
             grasped,
             carved,

@@ -14,6 +14,10 @@ pub struct TrajectoryFileInput<'a> {
     pub robot: &'a dyn Robot,
     /// Capsules fixed to the tip link.
     pub capsules: &'a [AttachedCapsule],
+    /// Boxes fixed to the tip link (the grasped box as its cuboid).
+    pub boxes: &'a [bomp_robots::AttachedBox],
+    /// How the grasped box was modelled.
+    pub box_model: crate::scene::BoxModel,
     /// Capsule inflation used while planning, m.
     pub inflation: f64,
     /// The grasp, if any.
@@ -51,6 +55,16 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
                    "a": [a.x, a.y, a.z], "b": [b.x, b.y, b.z], "radius": c.capsule.radius})
         })
         .collect();
+    let boxes: Vec<Value> = input
+        .boxes
+        .iter()
+        .map(|b| {
+            let (t, q) = (b.pose_link_box.translation.vector, b.pose_link_box.rotation.coords);
+            json!({"role": match b.role { CapsuleRole::Tool => "tool", CapsuleRole::Box => "box" },
+                   "size": [2.0 * b.half_extents.x, 2.0 * b.half_extents.y, 2.0 * b.half_extents.z],
+                   "pose": [t.x, t.y, t.z, q.x, q.y, q.z, q.w]})
+        })
+        .collect();
     let tip_link = r.link_names().last().cloned().unwrap_or_default();
     let m = input.metrics;
     let mut doc = json!({
@@ -63,7 +77,8 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
         "duration": traj.duration(),
         "q": rows(&traj.q, n), "v": rows(&traj.v, n), "a": rows(&traj.a, n), "j": rows(&traj.j, n),
         "tip_poses": tip_poses,
-        "collision": {"tip_capsules": caps, "inflation": input.inflation, "min_clearance": m.min_clearance},
+        "collision": {"tip_capsules": caps, "tip_boxes": boxes, "box_model": input.box_model.as_str(),
+                      "inflation": input.inflation, "min_clearance": m.min_clearance},
         "metrics": {"compute_s": m.compute_s, "sqp_iterations": m.sqp_iterations, "qp_solves": m.qp_solves,
                     "qp_s": m.qp_s, "collision_s": m.collision_s, "warm_start": m.warm_start, "trials": m.trials},
     });
@@ -127,8 +142,29 @@ pub struct RobotRecord {
 pub struct CollisionRecord {
     /// Capsules in the tip frame.
     pub tip_capsules: Vec<CapsuleRecord>,
+    /// Boxes in the tip frame (the grasped box as its cuboid; absent in older files).
+    #[serde(default)]
+    pub tip_boxes: Vec<BoxRecord>,
+    /// How the grasped box was modelled (absent in older files, which used the capsules).
+    #[serde(default = "capsules_model")]
+    pub box_model: crate::scene::BoxModel,
     /// Inflation used while planning, m.
     pub inflation: f64,
+}
+
+fn capsules_model() -> crate::scene::BoxModel {
+    crate::scene::BoxModel::Capsules
+}
+
+/// One box of `collision.tip_boxes`.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct BoxRecord {
+    /// `"box"` (or `"tool"`).
+    pub role: CapsuleRole,
+    /// Full edge lengths, m.
+    pub size: [f64; 3],
+    /// Pose of the box centre in the tip frame: `[x, y, z, qx, qy, qz, qw]`.
+    pub pose: [f64; 7],
 }
 
 /// One capsule of `collision.tip_capsules`.
@@ -198,6 +234,29 @@ impl TrajectoryFile {
         }
     }
 
+    /// The attached boxes (the grasped box's cuboid).
+    pub fn boxes(&self) -> Vec<bomp_robots::AttachedBox> {
+        self.collision
+            .tip_boxes
+            .iter()
+            .map(|b| {
+                let [x, y, z, qx, qy, qz, qw] = b.pose;
+                bomp_robots::AttachedBox {
+                    role: b.role,
+                    link: bomp_robots::AttachLink::Tip,
+                    half_extents: nalgebra::Vector3::new(b.size[0], b.size[1], b.size[2]) * 0.5,
+                    pose_link_box: nalgebra::Isometry3::from_parts(
+                        nalgebra::Translation3::new(x, y, z),
+                        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                            qw, qx, qy, qz,
+                        )),
+                    ),
+                    radius: 0.0,
+                }
+            })
+            .collect()
+    }
+
     /// The attached capsules.
     pub fn capsules(&self) -> Vec<AttachedCapsule> {
         self.collision
@@ -205,6 +264,7 @@ impl TrajectoryFile {
             .iter()
             .map(|c| AttachedCapsule {
                 role: c.role,
+                link: bomp_robots::AttachLink::Tip,
                 capsule: parry3d_f64::shape::Capsule::new(c.a.into(), c.b.into(), c.radius),
             })
             .collect()

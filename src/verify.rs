@@ -4,12 +4,15 @@
 //! in continuous time (exact extrema inside segments), the collision model is rebuilt from the
 //! scene, and the exact box geometry (parry cuboids) is checked besides the capsule model.
 
-use bomp_environments::{CapsuleHeightMapEnv, CapsuleModelSettings, CollisionEnv, ExactBoxScene};
+use bomp_environments::{
+    CapsuleHeightMapEnv, CapsuleModelSettings, ExactBoxScene, ExactObstacle, VerifyShape,
+};
 use bomp_robots::{CapsuleRole, Robot};
-use nalgebra::Vector3;
 use serde::Serialize;
 
-use crate::scene::Scene;
+use crate::scene::{obstacle_name, pick_environment, BoxModel, PickSettings, Scene, SceneImages};
+use crate::sqp::CollisionModel;
+use crate::PlannerSettings;
 use crate::trajectory_file::TrajectoryFile;
 use crate::{BompError, LoadedWorkcell};
 
@@ -80,12 +83,24 @@ fn check(
     }
 }
 
-/// Verifies `file` against `scene` in the workcell `cell`.
+/// Verifies `file` against `scene` in the workcell `cell` (carving from the box poses).
 pub fn verify(
     scene: &Scene,
     file: &TrajectoryFile,
     cell: &LoadedWorkcell,
     settings: &VerifySettings,
+) -> Result<VerifyReport, BompError> {
+    verify_with_images(scene, file, cell, settings, None)
+}
+
+/// Verifies `file` against `scene` in the workcell `cell`; `images` is the scene's rendered frame
+/// when the planner carved by its instance image (see [`SceneImages::load_beside`]).
+pub fn verify_with_images(
+    scene: &Scene,
+    file: &TrajectoryFile,
+    cell: &LoadedWorkcell,
+    settings: &VerifySettings,
+    images: Option<&SceneImages>,
 ) -> Result<VerifyReport, BompError> {
     let robot = &cell.robot;
     let traj = file.trajectory();
@@ -189,6 +204,7 @@ pub fn verify(
         )),
     }
     let capsules = file.capsules();
+    let boxes = file.boxes();
     let k = settings.samples_per_segment.max(1);
     let times: Vec<f64> = (0..=h * k)
         .map(|i| i as f64 * traj.t_step / k as f64)
@@ -202,12 +218,17 @@ pub fn verify(
         q.copy_from_slice(&qbuf);
     };
     let grasped = file.grasp.as_ref().and_then(|g| g.box_index);
+    let input = CollisionInput {
+        capsules: &capsules,
+        boxes: &boxes,
+        box_model: file.collision.box_model,
+        grasped_box: grasped,
+        images,
+    };
     checks.extend(collision_checks(
         scene,
         cell,
-        &capsules,
-        file.collision.inflation,
-        grasped,
+        &input,
         &times,
         q_at,
         settings,
@@ -217,16 +238,37 @@ pub fn verify(
     Ok(VerifyReport { checks, passed })
 }
 
-/// The capsule-model and exact-geometry checks over `times`, with `q_at(time, q)` giving the
-/// configuration. The capsule model is rebuilt from the scene and carved with the box capsules
-/// (inflated by `inflation`) at `times[0]`; the exact check uses the grasped box's cuboid.
+/// What the robot carried, for the collision checks.
+#[derive(Clone, Copy, Debug)]
+pub struct CollisionInput<'a> {
+    /// Capsules fixed to the tip (the tool; the box's capsules with the capsule model).
+    pub capsules: &'a [bomp_robots::AttachedCapsule],
+    /// The grasped box as its cuboid (cuboid model), tip frame.
+    pub boxes: &'a [bomp_robots::AttachedBox],
+    /// How the grasped box was modelled (decides the carving and the start rule).
+    pub box_model: BoxModel,
+    /// Index of the grasped box in the scene, when known.
+    pub grasped_box: Option<usize>,
+    /// The scene's rendered frame, when carving used the instance image.
+    pub images: Option<&'a SceneImages>,
+}
+
+/// The planner-model and exact-geometry checks over `times`, with `q_at(time, q)` giving the
+/// configuration.
+///
+/// - **Planner model**: the capsule height map rebuilt from the scene and carved for the grasped
+///   box as the box model says (at `times[0]`); the uninflated tool and box must not penetrate
+///   it, except the pairs already in contact at `times[0]` (cuboid model), which may only
+///   separate (by the planner's separation tolerance).
+/// - **Exact geometry**: the tool capsules and the grasped box's exact cuboid against every
+///   other box, the bin walls and the floor (parry). Contacts are judged pair by pair: a pair
+///   penetrating at `times[0]` (the box resting on or against a neighbour) may stay as deep as it
+///   started; any other pair must not penetrate.
 #[allow(clippy::too_many_arguments)]
 pub fn collision_checks(
     scene: &Scene,
     cell: &LoadedWorkcell,
-    capsules: &[bomp_robots::AttachedCapsule],
-    inflation: f64,
-    grasped_box: Option<usize>,
+    input: &CollisionInput<'_>,
     times: &[f64],
     mut q_at: impl FnMut(f64, &mut [f64]),
     settings: &VerifySettings,
@@ -235,73 +277,141 @@ pub fn collision_checks(
     let robot = &cell.robot;
     let n = robot.dof();
     let mut q = vec![0.0; n];
-    q_at(times.first().copied().unwrap_or(0.0), &mut q);
+    let t0 = times.first().copied().unwrap_or(0.0);
+    q_at(t0, &mut q);
+    let q0 = q.clone();
     let pose0 = robot.tip_pose(&q)?;
-    let box_world: Vec<_> = capsules
-        .iter()
-        .filter(|c| c.role == CapsuleRole::Box)
-        .map(|c| c.to_world(&pose0, inflation))
-        .collect();
-    let map = scene.height_map(30, 40)?;
-    let mut env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &CapsuleModelSettings::default())
-        .map_err(|e| BompError::invalid("scene", e.to_string()))?;
-    env.carve(&box_world, 0.0);
+    let grasped = input
+        .grasped_box
+        .and_then(|i| scene.boxes.get(i).map(|b| (i, b)));
+    let pick_settings = PickSettings {
+        box_model: input.box_model,
+        ..PickSettings::default()
+    };
+    let env = match grasped {
+        Some((i, b)) => {
+            let gb = bomp_robots::GraspedBox {
+                size: b.half_extents() * 2.0,
+                pose_tip_box: pose0.inverse() * b.pose(),
+            };
+            pick_environment(scene, i, &pose0, &gb, &pick_settings, input.images)?.0
+        }
+        None => {
+            let map = scene.height_map(pick_settings.rows, pick_settings.cols)?;
+            CapsuleHeightMapEnv::for_bin(map, &scene.bin, &CapsuleModelSettings::default())
+                .map_err(|e| BompError::invalid("scene", e.to_string()))?
+        }
+    };
+    let dt = settings.distance_tolerance;
+    let model = CollisionModel::new(
+        robot,
+        &env,
+        input.capsules,
+        input.boxes,
+        0.0,
+        0.0,
+        0.0,
+        1,
+        dt,
+        PlannerSettings::default().separation_tolerance,
+    );
+    let model = if input.box_model == BoxModel::Cuboid {
+        let starts = model.find_start_contacts(&q0).map_err(plan_err)?;
+        model.with_start_contacts(starts)
+    } else {
+        model
+    };
+    // 1. The planner's model.
+    let (mut worst_model, mut t_model, mut pair_model) = (f64::INFINITY, t0, String::new());
+    for &time in times {
+        q_at(time, &mut q);
+        for c in model.config_contacts(&q, 0.0).map_err(plan_err)? {
+            let m = c.contact.distance - model.thresholds(c.shape, c.contact.obstacle).1;
+            if m < worst_model {
+                worst_model = m;
+                t_model = time;
+                pair_model = format!("{} vs cell {}", model.shape_name(c.shape), c.contact.obstacle);
+            }
+        }
+    }
+    // 2. Exact geometry, pair by pair.
     let exact = ExactBoxScene::new(&scene.boxes, Some(&scene.bin))
         .map_err(|e| BompError::invalid("scene", e.to_string()))?;
-    let grasped = grasped_box.and_then(|i| scene.boxes.get(i).map(|b| (i, b)));
+    let tools: Vec<&bomp_robots::AttachedCapsule> = input
+        .capsules
+        .iter()
+        .filter(|c| c.role == CapsuleRole::Tool)
+        .collect();
     let pose_tip_box = grasped.map(|(_, b)| pose0.inverse() * b.pose());
-    let (mut d_capsule, mut d_exact) = (f64::INFINITY, f64::INFINITY);
-    let (mut t_capsule, mut t_exact) = (0.0, 0.0);
-    let mut d_exact_start = f64::INFINITY;
+    let half = grasped.map(|(_, b)| b.half_extents());
+    let shapes_at = |pose: &nalgebra::Isometry3<f64>| -> Vec<VerifyShape> {
+        let mut v: Vec<VerifyShape> = tools
+            .iter()
+            .map(|c| VerifyShape::Capsule(c.to_world(pose, 0.0)))
+            .collect();
+        if let (Some(p), Some(h)) = (pose_tip_box, half) {
+            v.push(VerifyShape::Cuboid {
+                pose: pose * p,
+                half_extents: h,
+            });
+        }
+        v
+    };
+    let name = |qi: usize| {
+        if qi < tools.len() {
+            format!("tool capsule {qi}")
+        } else {
+            "grasped box".to_string()
+        }
+    };
+    let mut buf = Vec::new();
+    exact.contacts(&shapes_at(&pose0), grasped.map(|(i, _)| i), dt, &mut buf);
+    // (query, obstacle) → depth at the start (≤ 0).
+    let start: Vec<(usize, ExactObstacle, f64)> = buf
+        .iter()
+        .filter(|p| p.distance < 0.0)
+        .map(|p| (p.query, p.obstacle, p.distance))
+        .collect();
+    let allowed = |qi: usize, o: ExactObstacle| {
+        start
+            .iter()
+            .find(|(q, ob, _)| *q == qi && *ob == o)
+            .map_or(0.0, |(_, _, d)| *d)
+    };
+    let (mut worst_exact, mut t_exact, mut pair_exact) = (f64::INFINITY, t0, String::new());
+    let mut min_d = f64::INFINITY;
     for &time in times {
         q_at(time, &mut q);
         let pose = robot.tip_pose(&q)?;
-        for c in capsules {
-            if let Some(cl) = env.clearance(&c.to_world(&pose, 0.0), 0.1) {
-                if cl.distance < d_capsule {
-                    (d_capsule, t_capsule) = (cl.distance, time);
-                }
+        exact.contacts(&shapes_at(&pose), grasped.map(|(i, _)| i), dt.max(0.0) + 0.01, &mut buf);
+        for p in &buf {
+            min_d = min_d.min(p.distance);
+            let m = p.distance - allowed(p.query, p.obstacle) + dt;
+            if m < worst_exact {
+                worst_exact = m;
+                t_exact = time;
+                pair_exact = format!("{} vs {}", name(p.query), obstacle_name(p.obstacle));
             }
         }
-        let tools: Vec<_> = capsules
-            .iter()
-            .filter(|c| c.role == CapsuleRole::Tool)
-            .map(|c| c.to_world(&pose, 0.0))
-            .collect();
-        let cuboid = pose_tip_box.map(|p| {
-            (
-                pose * p,
-                grasped
-                    .map(|(_, b)| b.half_extents())
-                    .unwrap_or_else(Vector3::zeros),
-            )
-        });
-        let d = exact.check(
-            &tools,
-            cuboid.as_ref().map(|(p, hx)| (p, hx)),
-            grasped.map(|(i, _)| i),
-        );
-        if time == times[0] {
-            d_exact_start = d;
-        }
-        if d < d_exact {
-            (d_exact, t_exact) = (d, time);
-        }
     }
-    let dt = settings.distance_tolerance;
-    let exact_bound = d_exact_start.min(0.0) - dt;
-    let exact_detail = if grasped.is_some() {
-        format!("smallest distance (m) of the tool capsule and the exact grasped cuboid to the other boxes and the bin, at t = {t_exact:.3} s (no deeper than at t = 0)")
-    } else {
-        format!("smallest distance (m) of the tool capsule to the boxes and the bin (no grasped box recorded), at t = {t_exact:.3} s")
+    let model_name = match input.box_model {
+        BoxModel::Cuboid => "the tool capsule and the grasped cuboid",
+        BoxModel::Capsules => "the tool and box capsules",
     };
+    let exact_detail = if grasped.is_some() {
+        format!("smallest margin (m) of the tool capsule and the exact grasped cuboid against the other boxes, the walls and the floor, pair by pair (a pair in contact at t = 0 may stay as deep as it started; {} start contact(s)); worst {pair_exact} at t = {t_exact:.3} s; smallest distance {min_d:.4} m", start.len())
+    } else {
+        format!("smallest margin (m) of the tool capsule against the boxes and the bin (no grasped box recorded), worst {pair_exact} at t = {t_exact:.3} s")
+    };
+    let (worst_model, worst_exact) = (worst_model.min(1.0), worst_exact.min(1.0));
     Ok(vec![
-        check("capsule model", d_capsule, -dt, d_capsule >= -dt, format!("smallest distance (m) of the uninflated tool and box capsules to the carved capsule height map, at t = {t_capsule:.3} s ({sampling})")),
-        // Contacts present at the start (the grasped box resting on or against its neighbours,
-        // with the sub-millimetre interpenetration a physics settle leaves) are the baseline: the
-        // motion may touch, but not push deeper than it started.
-        check("exact geometry", d_exact, exact_bound, d_exact >= exact_bound, exact_detail),
+        check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (uninflated) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})")),
+        check("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
     ])
+}
+
+fn plan_err(e: crate::PlanError) -> BompError {
+    BompError::invalid("collision model", e.to_string())
 }
 
 /// Verifies any timed trajectory (a baseline's) by sampling every `period` s: position, velocity
@@ -312,9 +422,7 @@ pub fn collision_checks(
 pub fn verify_timed(
     scene: &Scene,
     traj: &dyn crate::baselines::TimedTrajectory,
-    capsules: &[bomp_robots::AttachedCapsule],
-    inflation: f64,
-    grasped_box: Option<usize>,
+    input: &CollisionInput<'_>,
     goal: &[f64],
     cell: &LoadedWorkcell,
     period: f64,
@@ -403,9 +511,7 @@ pub fn verify_timed(
     checks.extend(collision_checks(
         scene,
         cell,
-        capsules,
-        inflation,
-        grasped_box,
+        input,
         &times,
         q_at,
         settings,

@@ -94,15 +94,18 @@ fn details(r: &bomp::baselines::BaselineResult) -> RrtDetails {
 }
 
 fn model(f: &Fixture, inflation: f64) -> CollisionModel<'_, Ur5, CapsuleHeightMapEnv> {
-    CollisionModel {
-        robot: &f.robot,
-        env: &f.env,
-        capsules: &f.capsules,
+    CollisionModel::new(
+        &f.robot,
+        &f.env,
+        &f.capsules,
+        &[],
         inflation,
-        activation: 0.0,
-        speed_floor: 0.0,
-        samples: 1,
-    }
+        0.0,
+        0.0,
+        1,
+        0.01,
+        0.001,
+    )
 }
 
 fn length(a: &[f64], b: &[f64]) -> f64 {
@@ -141,6 +144,7 @@ fn finds_a_path_over_a_wall_that_blocks_the_straight_line() {
         &f.start,
         &f.goal,
         &f.capsules,
+        &[],
         &settings(&f, 7, 600),
     )
     .unwrap();
@@ -185,6 +189,7 @@ fn a_longer_iteration_budget_never_gives_a_longer_path() {
                 &f.start,
                 &f.goal,
                 &f.capsules,
+        &[],
                 &settings(&f, seed, iterations),
             )
             .unwrap();
@@ -214,7 +219,7 @@ fn the_result_depends_only_on_the_seed_not_on_threads() {
             parallel,
             ..settings(&f, seed, 200)
         };
-        rrt_star_between(&f.robot, &f.env, &f.start, &f.goal, &f.capsules, &s).unwrap()
+        rrt_star_between(&f.robot, &f.env, &f.start, &f.goal, &f.capsules, &[], &s).unwrap()
     };
     let a = run(5, true);
     let b = run(5, true);
@@ -245,12 +250,12 @@ fn statuses_and_bad_input() {
         .solve_elbow_up_nearest(&pose, &UR5_REFERENCE_Q)
         .unwrap();
     let s = settings(&f, 0, 100);
-    let r = rrt_star_between(&f.robot, &f.env, &inside, &f.goal, &f.capsules, &s).unwrap();
+    let r = rrt_star_between(&f.robot, &f.env, &inside, &f.goal, &f.capsules, &[], &s).unwrap();
     assert!(matches!(
         r.status,
         BaselineStatus::StartInCollision { clearance } if clearance < -0.01
     ));
-    let r = rrt_star_between(&f.robot, &f.env, &f.start, &inside, &f.capsules, &s).unwrap();
+    let r = rrt_star_between(&f.robot, &f.env, &f.start, &inside, &f.capsules, &[], &s).unwrap();
     assert!(matches!(r.status, BaselineStatus::GoalInCollision { .. }));
     // too few iterations to get over the wall
     let r = rrt_star_between(
@@ -259,6 +264,7 @@ fn statuses_and_bad_input() {
         &f.start,
         &f.goal,
         &f.capsules,
+        &[],
         &settings(&f, 0, 2),
     )
     .unwrap();
@@ -277,6 +283,7 @@ fn statuses_and_bad_input() {
         &nan,
         &f.goal,
         &f.capsules,
+        &[],
         &s
     )));
     assert!(invalid(rrt_star_between(
@@ -285,6 +292,7 @@ fn statuses_and_bad_input() {
         &f.start,
         &f.goal[..5],
         &f.capsules,
+        &[],
         &s
     )));
     assert!(invalid(rrt_star_between(
@@ -292,6 +300,7 @@ fn statuses_and_bad_input() {
         &f.env,
         &f.start,
         &f.goal,
+        &[],
         &[],
         &s
     )));
@@ -319,6 +328,7 @@ fn statuses_and_bad_input() {
             &f.start,
             &f.goal,
             &f.capsules,
+        &[],
             &bad
         )));
     }
@@ -351,16 +361,23 @@ fn solves_a_bin_pick_in_the_full_joint_box() {
     let r = rrt_star(&cell.robot, &pick.env, &pick, &s).unwrap();
     assert_eq!(r.status, BaselineStatus::Solved, "{}", r.status);
     let traj = r.trajectory.as_ref().unwrap();
-    let m = CollisionModel {
-        robot: &cell.robot,
-        env: &pick.env,
-        capsules: &pick.capsules,
-        inflation: 0.0,
-        activation: 0.0,
-        speed_floor: 0.0,
-        samples: 1,
-    };
+    // The real tool and box: no penetration beyond what was there at the grasp (pairs in contact
+    // at the start may only separate, to 1 mm).
+    let m = CollisionModel::new(
+        &cell.robot,
+        &pick.env,
+        &pick.capsules,
+        &pick.boxes,
+        0.0,
+        0.0,
+        0.0,
+        1,
+        0.0,
+        0.001,
+    );
+    let starts = m.find_start_contacts(&pick.start).unwrap();
+    let m = m.with_start_contacts(starts);
     for st in traj.sample(0.001) {
-        assert!(m.config_distance(&st.q, 0.1).unwrap() >= 0.0);
+        assert!(m.config_margin(&st.q).unwrap() >= 0.0);
     }
 }

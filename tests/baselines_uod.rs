@@ -56,22 +56,27 @@ fn assert_collision_free(
     pick: &Pick,
     traj: &dyn TimedTrajectory,
 ) -> f64 {
-    let model = CollisionModel {
-        robot: &cell.robot,
-        env: &pick.env,
-        capsules: &pick.capsules,
-        inflation: 0.0,
-        activation: 0.0,
-        speed_floor: 0.0,
-        samples: 1,
-    };
+    let model = CollisionModel::new(
+        &cell.robot,
+        &pick.env,
+        &pick.capsules,
+        &pick.boxes,
+        0.0,
+        0.0,
+        0.0,
+        1,
+        0.0,
+        0.001,
+    );
+    let starts = model.find_start_contacts(&pick.start).unwrap();
+    let model = model.with_start_contacts(starts);
     let mut worst = f64::INFINITY;
     for s in traj.sample(0.001) {
-        worst = worst.min(model.config_distance(&s.q, 0.1).unwrap());
+        worst = worst.min(model.config_margin(&s.q).unwrap());
     }
     assert!(
         worst >= 0.0,
-        "the real capsules come {worst} m into the map"
+        "the real tool and box come {worst} m too deep into the map"
     );
     worst
 }

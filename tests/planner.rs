@@ -7,7 +7,7 @@ use bomp::{
     planner_clarabel_settings, JacobianMode, PlanStatus, Planner, PlannerSettings, PlanningProblem,
     SearchMode, Workcell,
 };
-use bomp_environments::{Bin, BoxObject, Capsule, Clearance, CollisionEnv};
+use bomp_environments::{Bin, BoxObject, Capsule, Clearance, CollisionEnv, Contact, QueryShape};
 use bomp_robots::{JointLimits, Robot, Tool, Ur5};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use proptest::prelude::*;
@@ -27,6 +27,9 @@ struct FreeSpace;
 impl CollisionEnv for FreeSpace {
     fn clearance(&self, _: &Capsule, _: f64) -> Option<Clearance> {
         None
+    }
+    fn contacts(&self, _: &QueryShape, _: f64, out: &mut Vec<Contact>) {
+        out.clear();
     }
     fn name(&self) -> &str {
         "free space"
@@ -163,13 +166,7 @@ fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
         let pick = prepare_pick(&scene, &cell, &PickSettings::default())
             .unwrap()
             .unwrap();
-        let problem = PlanningProblem::new(
-            &cell.robot,
-            pick.start.clone(),
-            pick.goal.clone(),
-            pick.capsules.clone(),
-        )
-        .unwrap();
+        let problem = pick.problem(&cell.robot).unwrap();
         let mut durations = Vec::new();
         for mode in [SearchMode::FirstFeasible, SearchMode::Optimal] {
             let settings = PlannerSettings {
@@ -186,19 +183,26 @@ fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
                 report.metrics
             );
             let t = report.trajectory.unwrap();
-            let model = CollisionModel {
-                robot: &cell.robot,
-                env: &pick.env,
-                capsules: &pick.capsules,
-                inflation: 0.0,
-                activation: 0.0,
-                speed_floor: 0.0,
-                samples: 1,
-            };
-            let d = model.min_distance_dense(&t, 200, 1.0).unwrap();
+            // The real (uninflated) tool and box: nothing deeper than 0, except the pairs in
+            // contact at the grasp, which may only separate (to 1 mm).
+            let model = CollisionModel::new(
+                &cell.robot,
+                &pick.env,
+                &pick.capsules,
+                &pick.boxes,
+                0.0,
+                0.0,
+                0.0,
+                1,
+                0.0,
+                0.001,
+            );
+            let starts = model.find_start_contacts(&pick.start).unwrap();
+            let model = model.with_start_contacts(starts);
+            let d = model.dense_check(&t, 200, 1.0).unwrap().min_margin;
             assert!(
                 d >= 0.0,
-                "{name} ({mode:?}): the real capsules come {d} m into the height map"
+                "{name} ({mode:?}): the real tool and box come {d} m too deep into the height map"
             );
             assert!(t.limit_usage(cell.robot.limits()).within(1e-6));
             durations.push(t.duration());
@@ -321,6 +325,43 @@ impl CollisionEnv for WallX {
             obstacle: 0,
         })
     }
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        let c = match shape {
+            QueryShape::Capsule(c) => self.clearance(c, max_distance).map(|cl| Contact {
+                distance: cl.distance,
+                point: cl.point,
+                env_point: cl.env_point,
+                gradient: cl.direction,
+                move_up: false,
+                obstacle: 0,
+            }),
+            QueryShape::Cuboid(b) => {
+                // The slab against the box's extreme corners along x.
+                let cs = b.corners();
+                let lo = cs.iter().copied().min_by(|p, q| p.x.total_cmp(&q.x)).unwrap();
+                let hi = cs.iter().copied().max_by(|p, q| p.x.total_cmp(&q.x)).unwrap();
+                let (distance, point, gradient) = if hi.x < self.x0 {
+                    (self.x0 - hi.x - b.radius, hi, -nalgebra::Vector3::x())
+                } else if lo.x > self.x1 {
+                    (lo.x - self.x1 - b.radius, lo, nalgebra::Vector3::x())
+                } else if hi.x - self.x0 < self.x1 - lo.x {
+                    (-(hi.x - self.x0) - b.radius, hi, -nalgebra::Vector3::x())
+                } else {
+                    (-(self.x1 - lo.x) - b.radius, lo, nalgebra::Vector3::x())
+                };
+                (distance < max_distance).then_some(Contact {
+                    distance,
+                    point,
+                    env_point: point,
+                    gradient,
+                    move_up: false,
+                    obstacle: 0,
+                })
+            }
+        };
+        out.extend(c);
+    }
     fn name(&self) -> &str {
         "wall"
     }
@@ -332,12 +373,7 @@ fn infeasible_when_a_wall_separates_start_and_goal() {
     let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )
+    let problem = pick.problem(&cell.robot)
     .unwrap();
     let settings = PlannerSettings {
         max_sqp_iterations: 10,
@@ -397,12 +433,7 @@ fn same_result_bit_for_bit_with_one_and_two_threads() {
     let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )
+    let problem = pick.problem(&cell.robot)
     .unwrap();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -427,15 +458,19 @@ fn analytic_and_finite_difference_jacobians_agree() {
     let pick = prepare_pick(&fixture_lift_over(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let model = CollisionModel {
-        robot: &cell.robot,
-        env: &pick.env,
-        capsules: &pick.capsules,
-        inflation: 0.01,
-        activation: 0.02,
-        speed_floor: 0.1,
-        samples: 50,
-    };
+    let model = CollisionModel::new(
+        &cell.robot,
+        &pick.env,
+        &pick.capsules,
+        &pick.boxes,
+        0.01,
+        0.02,
+        0.1,
+        50,
+        0.01,
+        0.001,
+    );
+    assert_eq!(pick.boxes.len(), 1, "the grasped box is modelled as its cuboid");
     let strategy = (
         proptest::collection::vec(-0.3f64..0.3, 12),
         proptest::collection::vec(-1.0f64..1.0, 12),

@@ -53,6 +53,7 @@ use parry3d_f64::shape::Capsule;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{capsule_is_finite, Clearance, CollisionEnv};
+use crate::shape::{BoxColumnQuery, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
 use crate::error::{check_finite, EnvError};
 use crate::geometry::{
     closest_points_segment_segment, fallback_normal, move_up_distance, VerticalQuery,
@@ -422,6 +423,37 @@ impl CapsuleHeightMapEnv {
         out
     }
 
+    /// Carves only the target (see [`crate::carve`]): lowers each listed cell — computed on this
+    /// model's own (padded) [`height_map`](Self::height_map) by
+    /// [`target_cells_from_pose`](crate::target_cells_from_pose) or
+    /// [`target_cells_from_instances`](crate::target_cells_from_instances) — to its new height,
+    /// keeping the column in the model. Wall cells, cells outside the grid, non-finite heights
+    /// and heights above the current top are skipped (carving never raises a column). Returns the
+    /// cells lowered, in the given order.
+    pub fn carve_cells(&mut self, cells: &[crate::carve::CarvedCell]) -> Vec<(usize, usize)> {
+        let mut out = Vec::with_capacity(cells.len());
+        for cell in cells {
+            let (r, c, z) = (cell.row, cell.col, cell.height);
+            if r >= self.rows || c >= self.cols || self.map.is_wall(r, c) || !z.is_finite() {
+                continue;
+            }
+            let top = self.top(r, c);
+            if !(z <= top) {
+                continue;
+            }
+            if self.map.set_height(r, c, z).is_err() {
+                continue;
+            }
+            self.by_rows.set_top(r, c, z);
+            self.by_cols.set_top(r, c, z);
+            if !self.carved.contains(&(r, c)) {
+                self.carved.push((r, c));
+            }
+            out.push((r, c));
+        }
+        out
+    }
+
     /// The (padded, carved) height map behind the model.
     pub fn height_map(&self) -> &HeightMap {
         &self.map
@@ -695,7 +727,227 @@ impl CapsuleHeightMapEnv {
     }
 }
 
+impl CapsuleHeightMapEnv {
+    /// Index range `[lo, hi]` of the cells whose centre lies within `[lo, hi]` along one axis.
+    #[inline]
+    fn center_range(lo: f64, hi: f64, o: f64, inv_d: f64, n: usize) -> Option<(usize, usize)> {
+        let a = ((lo - o) * inv_d - 0.5).ceil();
+        let b = ((hi - o) * inv_d - 0.5).floor();
+        let top = n as f64 - 1.0;
+        if !(b >= 0.0 && a <= top && a <= b) {
+            return None;
+        }
+        Some((a.max(0.0) as usize, b.min(top) as usize))
+    }
+
+    /// Every column capsule within `max_distance` of `capsule` (plain distance), with the move-up
+    /// rule per column, appended to `out` in cell-index order.
+    fn capsule_contacts(&self, capsule: &Capsule, max_distance: f64, out: &mut Vec<Contact>) {
+        let (a, b) = (capsule.segment.a, capsule.segment.b);
+        let radius_sum = capsule.radius + self.radius;
+        let reach = radius_sum + max_distance;
+        if !(reach >= 0.0) {
+            return;
+        }
+        let general = a.z.min(b.z) <= self.z0;
+        let Some((r0, r1)) = Self::center_range(
+            a.x.min(b.x) - reach,
+            a.x.max(b.x) + reach,
+            self.x0,
+            self.inv_dx,
+            self.rows,
+        ) else {
+            return;
+        };
+        let Some((c0, c1)) = Self::center_range(
+            a.y.min(b.y) - reach,
+            a.y.max(b.y) + reach,
+            self.y0,
+            self.inv_dy,
+            self.cols,
+        ) else {
+            return;
+        };
+        let zmin = a.z.min(b.z);
+        let vertical = VerticalQuery::new(&a, &b);
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let top = self.top(r, c);
+                // Removed columns are -inf; columns whose cap cannot reach the query's bottom.
+                if top + reach < zmin {
+                    continue;
+                }
+                let (cx, cy) = self.center(r, c);
+                let (t, d2) = if general {
+                    let pair = closest_points_segment_segment(
+                        &a,
+                        &b,
+                        &Point3::new(cx, cy, self.z0),
+                        &Point3::new(cx, cy, top),
+                    );
+                    (pair.s, pair.distance_sq)
+                } else {
+                    vertical.closest(cx, cy, top)
+                };
+                let d = d2.sqrt() - radius_sum;
+                if !(d < max_distance) {
+                    continue;
+                }
+                let best = Best {
+                    distance: d,
+                    index: r * self.cols + c,
+                    t,
+                    distance_sq: d2,
+                };
+                let cl = self.finish(&best, &a, &b, radius_sum);
+                out.push(contact_of_clearance(&cl, radius_sum));
+            }
+        }
+    }
+
+    /// Every column capsule within `max_distance` of the rounded box `q` (plain distance), with
+    /// the move-up rule per column ([`BoxColumnQuery::column`]), appended in cell-index order.
+    fn box_contacts(&self, b: &OrientedBox, max_distance: f64, out: &mut Vec<Contact>) {
+        let q = BoxColumnQuery::new(b);
+        let reach = q.radius + self.radius + max_distance;
+        if !(reach >= 0.0) {
+            return;
+        }
+        let hw = q.half_widths;
+        let Some((r0, r1)) = Self::center_range(
+            q.center.x - hw.x - reach,
+            q.center.x + hw.x + reach,
+            self.x0,
+            self.inv_dx,
+            self.rows,
+        ) else {
+            return;
+        };
+        let Some((c0, c1)) = Self::center_range(
+            q.center.y - hw.y - reach,
+            q.center.y + hw.y + reach,
+            self.y0,
+            self.inv_dy,
+            self.cols,
+        ) else {
+            return;
+        };
+        let z_bottom = self.z0;
+        for r in r0..=r1 {
+            for c in c0..=c1 {
+                let top = self.top(r, c);
+                if top + reach < q.z_min {
+                    continue;
+                }
+                let (cx, cy) = self.center(r, c);
+                if let Some(h) = q.column(cx, cy, z_bottom, top, self.radius, max_distance) {
+                    out.push(Contact {
+                        distance: h.distance,
+                        point: h.point,
+                        env_point: h.env_point,
+                        gradient: h.gradient,
+                        move_up: h.move_up,
+                        obstacle: r * self.cols + c,
+                    });
+                }
+            }
+        }
+    }
+
+    /// [`CollisionEnv::contacts`] by brute force over every cell with the general segment kernel
+    /// and the move-up rule (a test oracle for the culling: the same contacts, to rounding).
+    pub fn contacts_brute_force(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        if !shape.is_valid() || max_distance.is_nan() {
+            return;
+        }
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                let top = self.top(r, c);
+                if top == f64::NEG_INFINITY {
+                    continue;
+                }
+                let (cx, cy) = self.center(r, c);
+                let index = r * self.cols + c;
+                match shape {
+                    QueryShape::Capsule(cap) => {
+                        let (a, b) = (cap.segment.a, cap.segment.b);
+                        let radius_sum = cap.radius + self.radius;
+                        let pair = closest_points_segment_segment(
+                            &a,
+                            &b,
+                            &Point3::new(cx, cy, self.z0),
+                            &Point3::new(cx, cy, top),
+                        );
+                        let d = pair.distance_sq.sqrt() - radius_sum;
+                        if d < max_distance {
+                            let best = Best {
+                                distance: d,
+                                index,
+                                t: pair.s,
+                                distance_sq: pair.distance_sq,
+                            };
+                            let cl = self.finish(&best, &a, &b, radius_sum);
+                            out.push(contact_of_clearance(&cl, radius_sum));
+                        }
+                    }
+                    QueryShape::Cuboid(bx) => {
+                        let q = BoxColumnQuery::new(bx);
+                        if let Some(h) = q.column(cx, cy, self.z0, top, self.radius, max_distance) {
+                            out.push(Contact {
+                                distance: h.distance,
+                                point: h.point,
+                                env_point: h.env_point,
+                                gradient: h.gradient,
+                                move_up: h.move_up,
+                                obstacle: index,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A capsule clearance as a [`Contact`]: the plain direction, or under the move-up rule the
+/// gradient `n / n_z` of the lift (see [`crate::shape`]). `radius_sum` is the query's plus the
+/// column's radius.
+pub(crate) fn contact_of_clearance(cl: &Clearance, radius_sum: f64) -> Contact {
+    let gradient = if cl.move_up {
+        // δ = z_top + s − p.z with s = √(R² − h²) at the axis point p that needs the largest lift;
+        // ∇(−δ) = ((p − c)_xy / s, 1). s is recovered from the clearance itself.
+        let s = (cl.point.z - cl.env_point.z - cl.distance).max(MIN_MOVE_UP_NORMAL_Z * radius_sum);
+        Vector3::new(
+            (cl.point.x - cl.env_point.x) / s,
+            (cl.point.y - cl.env_point.y) / s,
+            1.0,
+        )
+    } else {
+        cl.direction
+    };
+    Contact {
+        distance: cl.distance,
+        point: cl.point,
+        env_point: cl.env_point,
+        gradient,
+        move_up: cl.move_up,
+        obstacle: cl.obstacle,
+    }
+}
+
 impl CollisionEnv for CapsuleHeightMapEnv {
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        if !shape.is_valid() || max_distance.is_nan() {
+            return;
+        }
+        match shape {
+            QueryShape::Capsule(c) => self.capsule_contacts(c, max_distance, out),
+            QueryShape::Cuboid(b) => self.box_contacts(b, max_distance, out),
+        }
+    }
+
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance> {
         if !capsule_is_finite(capsule) || max_distance.is_nan() {
             return None;

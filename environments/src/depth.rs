@@ -829,6 +829,37 @@ pub fn read_png_u16<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvE
     Ok((w, h, out))
 }
 
+/// Reads an 8- or 16-bit greyscale PNG of ids (an instance image: `i + 1` for box `i`):
+/// `(width, height, ids)`, row-major. 8-bit images (as other simulators write them) are widened.
+pub fn read_png_ids<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvError> {
+    let decoder = png::Decoder::new(reader);
+    let mut reader = decoder.read_info().map_err(png_err)?;
+    let info = reader.info();
+    let depth16 = match (info.bit_depth, info.color_type) {
+        (png::BitDepth::Sixteen, png::ColorType::Grayscale) => true,
+        (png::BitDepth::Eight, png::ColorType::Grayscale) => false,
+        (b, c) => {
+            return Err(png_err(format!(
+                "expected 8- or 16-bit greyscale ids, got {b:?} {c:?}"
+            )))
+        }
+    };
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut buf = vec![0u8; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).map_err(png_err)?;
+    let line = frame.line_size;
+    let mut out = Vec::with_capacity(w * h);
+    for v in 0..h {
+        if depth16 {
+            let row = &buf[v * line..v * line + 2 * w];
+            out.extend(row.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])));
+        } else {
+            out.extend(buf[v * line..v * line + w].iter().map(|b| u16::from(*b)));
+        }
+    }
+    Ok((w, h, out))
+}
+
 /// Writes an 8-bit RGB PNG (3 bytes per pixel, row-major) to a file, e.g. [`RgbdImage::rgb`].
 pub fn write_rgb_png_file(
     path: &Path,

@@ -3,6 +3,8 @@
 use nalgebra::{Point3, Vector3};
 use parry3d_f64::shape::Capsule;
 
+use crate::shape::{Contact, QueryShape};
+
 /// Result of one query: the closest obstacle to a query capsule.
 ///
 /// The optimiser linearises `distance` with `∂distance/∂point = direction`: translating the query
@@ -40,6 +42,31 @@ pub struct Clearance {
 /// Non-finite query capsules or a NaN `max_distance` give `None`: callers validate their inputs
 /// before querying (the planner rejects NaN joint values up front).
 pub trait CollisionEnv: Send + Sync {
+    /// **Every** obstacle whose signed distance to `shape` is `< max_distance` (m), one
+    /// [`Contact`] each (with the environment's own rule, e.g. the height map's move-up), written
+    /// into `out` after clearing it, in a deterministic order (by obstacle). Callers reuse `out`,
+    /// so a query allocates nothing once `out` has grown. A non-finite shape or a NaN
+    /// `max_distance` gives no contact (callers validate their inputs first).
+    ///
+    /// Every environment answers both shapes; there is no default, so that an environment cannot
+    /// silently ignore the grasped box.
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>);
+
+    /// The closest contact of `shape` (the smallest distance; ties to the lowest obstacle), using
+    /// `scratch` as the buffer of [`CollisionEnv::contacts`].
+    fn closest_contact(
+        &self,
+        shape: &QueryShape,
+        max_distance: f64,
+        scratch: &mut Vec<Contact>,
+    ) -> Option<Contact> {
+        self.contacts(shape, max_distance, scratch);
+        scratch
+            .iter()
+            .copied()
+            .min_by(|a, b| a.distance.total_cmp(&b.distance).then(a.obstacle.cmp(&b.obstacle)))
+    }
+
     /// Closest obstacle whose signed distance to `capsule` is `< max_distance` (m); `None` when
     /// nothing is that close.
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance>;
@@ -57,6 +84,9 @@ pub trait CollisionEnv: Send + Sync {
 }
 
 impl<T: CollisionEnv + ?Sized> CollisionEnv for &T {
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        (**self).contacts(shape, max_distance, out)
+    }
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance> {
         (**self).clearance(capsule, max_distance)
     }
@@ -69,6 +99,9 @@ impl<T: CollisionEnv + ?Sized> CollisionEnv for &T {
 }
 
 impl<T: CollisionEnv + ?Sized> CollisionEnv for Box<T> {
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        (**self).contacts(shape, max_distance, out)
+    }
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance> {
         (**self).clearance(capsule, max_distance)
     }
@@ -81,6 +114,9 @@ impl<T: CollisionEnv + ?Sized> CollisionEnv for Box<T> {
 }
 
 impl<T: CollisionEnv + ?Sized> CollisionEnv for std::sync::Arc<T> {
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        (**self).contacts(shape, max_distance, out)
+    }
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance> {
         (**self).clearance(capsule, max_distance)
     }

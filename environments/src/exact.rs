@@ -165,6 +165,56 @@ impl ExactBoxScene {
         best
     }
 
+    /// **Every** (query shape, obstacle) pair with signed distance `< max_distance`, skipping
+    /// `Box(exclude_box)`, appended to `out` (cleared first) by query then obstacle order of
+    /// the BVH traversal — the pairs a contact-by-contact check needs.
+    pub fn contacts(
+        &self,
+        queries: &[VerifyShape],
+        exclude_box: Option<usize>,
+        max_distance: f64,
+        out: &mut Vec<ExactProximity>,
+    ) {
+        out.clear();
+        for (qi, q) in queries.iter().enumerate() {
+            let (pose_q, shape_q): (Isometry3<f64>, Box<dyn Shape>) = match q {
+                VerifyShape::Capsule(c) => (Isometry3::identity(), Box::new(*c)),
+                VerifyShape::Cuboid { pose, half_extents } => {
+                    (*pose, Box::new(Cuboid::new(*half_extents)))
+                }
+            };
+            let qbox = shape_q.compute_aabb(&pose_q);
+            self.bvh.traverse(|node| {
+                let gap = aabb_gap(&node.aabb(), &qbox);
+                if gap > 0.0 && gap >= max_distance {
+                    return TraversalAction::Prune;
+                }
+                if let Some(leaf) = node.leaf_data() {
+                    let Some((pose_o, cub, tag)) = self.shapes.get(leaf as usize) else {
+                        return TraversalAction::Continue;
+                    };
+                    if let (Some(ex), ExactObstacle::Box(i)) = (exclude_box, tag) {
+                        if ex == *i {
+                            return TraversalAction::Continue;
+                        }
+                    }
+                    if let Some((d, p1, p2)) =
+                        signed_distance(&pose_q, shape_q.as_ref(), pose_o, cub, max_distance)
+                    {
+                        out.push(ExactProximity {
+                            distance: d,
+                            query: qi,
+                            obstacle: *tag,
+                            point_query: p1,
+                            point_obstacle: p2,
+                        });
+                    }
+                }
+                TraversalAction::Continue
+            });
+        }
+    }
+
     /// The minimum signed distance (m) between any query shape and any obstacle except
     /// `Box(exclude_box)`; `+∞` when there is no obstacle.
     pub fn min_signed_distance(&self, queries: &[VerifyShape], exclude_box: Option<usize>) -> f64 {

@@ -598,22 +598,46 @@ fn clamp_span(a: f64, b: f64, n: usize) -> Option<(usize, usize)> {
 /// box does not reach over it. The maximum of a linear function over the convex polytope
 /// `box ∩ prism` is at one of its vertices, which are: box corners inside the prism, box edges
 /// crossing a prism side plane, and the prism's vertical edges crossing the box.
-fn box_max_z_over_rect(
+pub(crate) fn box_max_z_over_rect(
     corners: &[Point3<f64>; 8],
     pose: &nalgebra::Isometry3<f64>,
     half: &Vector3<f64>,
     rect: [f64; 4],
+) -> Option<f64> {
+    box_extreme_z_over_rect(corners, pose, half, rect, false)
+}
+
+/// Exact minimum z of a box over the closed rectangle (its underside there), or `None` when the
+/// box does not reach over it; the same vertex enumeration as [`box_max_z_over_rect`].
+pub(crate) fn box_min_z_over_rect(
+    corners: &[Point3<f64>; 8],
+    pose: &nalgebra::Isometry3<f64>,
+    half: &Vector3<f64>,
+    rect: [f64; 4],
+) -> Option<f64> {
+    box_extreme_z_over_rect(corners, pose, half, rect, true)
+}
+
+/// The extreme (highest, or with `lowest` the lowest) z of a box over a closed rectangle.
+fn box_extreme_z_over_rect(
+    corners: &[Point3<f64>; 8],
+    pose: &nalgebra::Isometry3<f64>,
+    half: &Vector3<f64>,
+    rect: [f64; 4],
+    lowest: bool,
 ) -> Option<f64> {
     let [x0, x1, y0, y1] = rect;
     if x0 > x1 || y0 > y1 {
         return None;
     }
     let inside = |x: f64, y: f64| x >= x0 && x <= x1 && y >= y0 && y <= y1;
+    // `sign` turns the minimum into a maximum: max(sign·z).
+    let sign = if lowest { -1.0 } else { 1.0 };
     let mut best = f64::NEG_INFINITY;
     // (a) corners.
     for p in corners {
         if inside(p.x, p.y) {
-            best = best.max(p.z);
+            best = best.max(sign * p.z);
         }
     }
     // (b) edges against the four side planes.
@@ -641,7 +665,7 @@ fn box_max_z_over_rect(
                     (x.x, plane)
                 };
                 if inside(ox, oy) {
-                    best = best.max(x.z);
+                    best = best.max(sign * x.z);
                 }
             }
         }
@@ -667,8 +691,8 @@ fn box_max_z_over_rect(
             }
         }
         if !empty && lo <= hi && hi.is_finite() {
-            best = best.max(hi);
+            best = best.max(if lowest { -lo } else { hi });
         }
     }
-    best.is_finite().then_some(best)
+    best.is_finite().then_some(sign * best)
 }

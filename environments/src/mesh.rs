@@ -34,7 +34,9 @@ use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, TraversalAction};
 use parry3d_f64::query;
-use parry3d_f64::shape::{Capsule, SharedShape, TriMesh};
+use parry3d_f64::shape::{Capsule, Cuboid, SharedShape, TriMesh};
+
+use crate::shape::{Contact, QueryShape};
 use serde::{Deserialize, Serialize};
 
 use crate::env::{capsule_is_finite, Clearance, CollisionEnv};
@@ -238,7 +240,91 @@ impl MeshSceneEnv {
     }
 }
 
+impl MeshSceneEnv {
+    /// Contact of `shape` with object `i` if its signed distance is below `limit` (parry's
+    /// `query::contact`: exact for cuboid pairs, GJK/EPA otherwise).
+    fn object_contact(&self, i: usize, shape: &QueryShape, limit: f64) -> Option<Contact> {
+        match shape {
+            QueryShape::Capsule(c) => self.object_clearance(i, c, limit).map(|cl| Contact {
+                distance: cl.distance,
+                point: cl.point,
+                env_point: cl.env_point,
+                gradient: cl.direction,
+                move_up: false,
+                obstacle: cl.obstacle,
+            }),
+            QueryShape::Cuboid(b) => {
+                let o = self.objects.get(i)?;
+                let core = Cuboid::new(b.half_extents);
+                let prediction = (limit + b.radius).max(0.0);
+                let c = query::contact(&b.pose, &core, &o.pose, o.shape.as_ref(), prediction)
+                    .ok()??;
+                let d = c.dist - b.radius;
+                if !(d < limit) {
+                    return None;
+                }
+                Some(Contact {
+                    distance: d,
+                    point: c.point1,
+                    env_point: c.point2,
+                    gradient: -c.normal1.into_inner(),
+                    move_up: false,
+                    obstacle: i,
+                })
+            }
+        }
+    }
+
+    /// [`CollisionEnv::contacts`] against every object without the BVH (a test oracle).
+    pub fn contacts_brute_force(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        if !shape.is_valid() || max_distance.is_nan() {
+            return;
+        }
+        out.extend((0..self.objects.len()).filter_map(|i| self.object_contact(i, shape, max_distance)));
+    }
+}
+
+/// World AABB of a query shape including its radius.
+fn query_aabb(shape: &QueryShape) -> Aabb {
+    match shape {
+        QueryShape::Capsule(c) => {
+            let (a, b, r) = (c.segment.a, c.segment.b, c.radius);
+            Aabb::new(
+                Point3::new(a.x.min(b.x) - r, a.y.min(b.y) - r, a.z.min(b.z) - r),
+                Point3::new(a.x.max(b.x) + r, a.y.max(b.y) + r, a.z.max(b.z) + r),
+            )
+        }
+        QueryShape::Cuboid(b) => {
+            let hw = b.world_half_widths().add_scalar(b.radius);
+            let c = Point3::from(b.pose.translation.vector);
+            Aabb::new(c - hw, c + hw)
+        }
+    }
+}
+
 impl CollisionEnv for MeshSceneEnv {
+    fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+        out.clear();
+        if !shape.is_valid() || max_distance.is_nan() || self.objects.is_empty() {
+            return;
+        }
+        let qbox = query_aabb(shape);
+        self.bvh.traverse(|node| {
+            let gap = aabb_gap(&node.aabb(), &qbox);
+            if gap > 0.0 && gap >= max_distance {
+                return TraversalAction::Prune;
+            }
+            if let Some(leaf) = node.leaf_data() {
+                if let Some(c) = self.object_contact(leaf as usize, shape, max_distance) {
+                    out.push(c);
+                }
+            }
+            TraversalAction::Continue
+        });
+        out.sort_unstable_by_key(|c| c.obstacle);
+    }
+
     fn clearance(&self, capsule: &Capsule, max_distance: f64) -> Option<Clearance> {
         if !capsule_is_finite(capsule) || max_distance.is_nan() || self.objects.is_empty() {
             return None;

@@ -44,5 +44,5 @@ pub use dls::{DlsIk, DlsSettings};
 pub use error::RobotError;
 pub use limits::JointLimits;
 pub use robot::{check_pose, check_q, nearest, InverseKinematics, Robot};
-pub use tool::{AttachedCapsule, CapsuleRole, GraspedBox, Tool};
+pub use tool::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, GraspedBox, Tool};
 pub use ur5::{Ur5, UR5_A, UR5_ALPHA, UR5_D, UR5_URDF};

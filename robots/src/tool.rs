@@ -16,11 +16,34 @@ pub enum CapsuleRole {
     Box,
 }
 
-/// A capsule rigidly attached to the tip link, given in the tip-link frame (m).
+/// The link an attached shape is fixed to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttachLink {
+    /// The robot's tip link ([`Robot::tip_link`](crate::Robot::tip_link)) (default).
+    #[default]
+    Tip,
+    /// The link with this index in the robot's chain (0 = base).
+    Link(usize),
+}
+
+impl AttachLink {
+    /// The link index for `robot`.
+    pub fn index(&self, robot: &dyn crate::Robot) -> usize {
+        match self {
+            AttachLink::Tip => robot.tip_link(),
+            AttachLink::Link(i) => *i,
+        }
+    }
+}
+
+/// A capsule rigidly attached to a link (the tip link by default), given in that link's frame (m).
 #[derive(Clone, Copy, Debug)]
 pub struct AttachedCapsule {
     /// What the capsule bounds.
     pub role: CapsuleRole,
+    /// The link it is fixed to.
+    pub link: AttachLink,
     /// The capsule (segment endpoints and radius) in the tip-link frame.
     pub capsule: Capsule,
 }
@@ -96,6 +119,7 @@ impl Tool {
     pub fn capsules(&self) -> Vec<AttachedCapsule> {
         vec![AttachedCapsule {
             role: CapsuleRole::Tool,
+            link: AttachLink::Tip,
             capsule: Capsule::new(
                 Point3::origin(),
                 Point3::new(0.0, 0.0, self.length - self.radius),
@@ -207,6 +231,7 @@ impl GraspedBox {
                 b[long] = h[long];
                 AttachedCapsule {
                     role: CapsuleRole::Box,
+                    link: AttachLink::Tip,
                     capsule: Capsule::new(
                         self.pose_tip_box * Point3::from(a),
                         self.pose_tip_box * Point3::from(b),
@@ -217,11 +242,79 @@ impl GraspedBox {
             .collect()
     }
 
+    /// The box as its exact cuboid, attached to the tip link (no rounding radius: the planner adds
+    /// its inflation).
+    pub fn cuboid(&self) -> AttachedBox {
+        AttachedBox {
+            role: CapsuleRole::Box,
+            link: AttachLink::Tip,
+            half_extents: self.size * 0.5,
+            pose_link_box: self.pose_tip_box,
+            radius: 0.0,
+        }
+    }
+
     /// [`capsules`](Self::capsules) with `n = round(h_mid / h_min)` clamped to 1..=4.
     pub fn default_capsules(&self) -> Vec<AttachedCapsule> {
         let mut h = [self.size.x, self.size.y, self.size.z];
         h.sort_by(|a, b| b.total_cmp(a));
         let n = (h[1] / h[2]).round().clamp(1.0, 4.0) as usize;
         self.capsules(n)
+    }
+}
+
+/// An oriented cuboid (optionally rounded by `radius`) rigidly attached to a link: the grasped box
+/// as its real shape. All lengths in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AttachedBox {
+    /// What the box is (the grasped box).
+    pub role: CapsuleRole,
+    /// The link it is fixed to.
+    pub link: AttachLink,
+    /// Half edge lengths along the box's own axes (each ≥ 0).
+    pub half_extents: Vector3<f64>,
+    /// Pose of the box centre in the link frame.
+    pub pose_link_box: Isometry3<f64>,
+    /// Rounding radius (≥ 0).
+    pub radius: f64,
+}
+
+impl AttachedBox {
+    /// Checks finite non-negative half extents, a finite pose and a finite radius ≥ 0; the error
+    /// says which.
+    pub fn validate(&self) -> Result<(), RobotError> {
+        if !self.half_extents.iter().all(|x| x.is_finite() && *x >= 0.0)
+            || self.half_extents.iter().all(|x| *x == 0.0)
+        {
+            return Err(RobotError::Config {
+                message: format!(
+                    "attached box half extents {:?} must be finite, >= 0 and not all zero (m)",
+                    self.half_extents.as_slice()
+                ),
+            });
+        }
+        let p = &self.pose_link_box;
+        if !p
+            .translation
+            .vector
+            .iter()
+            .chain(p.rotation.coords.iter())
+            .all(|x| x.is_finite())
+        {
+            return Err(RobotError::Config {
+                message: "attached box pose is not finite".into(),
+            });
+        }
+        if !(self.radius.is_finite() && self.radius >= 0.0) {
+            return Err(RobotError::Config {
+                message: format!("attached box radius {} must be finite and >= 0 (m)", self.radius),
+            });
+        }
+        Ok(())
+    }
+
+    /// World pose of the box centre given the world pose of its link.
+    pub fn world_pose(&self, pose_world_link: &Isometry3<f64>) -> Isometry3<f64> {
+        pose_world_link * self.pose_link_box
     }
 }

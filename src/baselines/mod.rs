@@ -305,6 +305,12 @@ pub struct CollisionSettings {
     /// (default: 0.02; queries get slower as it grows — about 1.1 µs per configuration at
     /// 0.02 m and 3.8 µs at 0.1 m for the default bin).
     pub report_horizon: f64,
+    /// How much closer than at the start a start contact may come, m (default: 0.001, the
+    /// planner's).
+    pub separation_tolerance: f64,
+    /// Pairs in contact at the start may only separate (default: true, the planner's rule; false
+    /// for the paper's capsule model, where any penetration at the start fails).
+    pub start_contacts: bool,
 }
 
 impl Default for CollisionSettings {
@@ -313,6 +319,8 @@ impl Default for CollisionSettings {
             inflation: 0.01,
             tolerance: 0.01,
             report_horizon: 0.02,
+            separation_tolerance: 0.001,
+            start_contacts: true,
         }
     }
 }
@@ -526,34 +534,46 @@ pub(crate) fn check_configuration(
     Ok(())
 }
 
-/// Collision queries of the baselines: the planner's [`CollisionModel`] with a tolerance.
+/// Collision queries of the baselines: the planner's [`CollisionModel`] (tool and box shapes,
+/// start contacts that may only separate) with its acceptance rule.
 pub(crate) struct Checker<'a, R: ?Sized, E: ?Sized> {
     model: CollisionModel<'a, R, E>,
-    tolerance: f64,
     /// How far (m) clearances are reported; beyond it they read as this value.
     pub(crate) report_horizon: f64,
 }
 
 impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
+    /// A checker for `capsules` and `boxes`; with `start = Some(q0)` and
+    /// [`CollisionSettings::start_contacts`], the pairs already in contact at `q0` may only
+    /// separate (the planner's rule).
     pub(crate) fn new(
         robot: &'a R,
         env: &'a E,
         capsules: &'a [AttachedCapsule],
+        boxes: &'a [bomp_robots::AttachedBox],
         settings: &CollisionSettings,
-    ) -> Self {
-        Self {
-            model: CollisionModel {
-                robot,
-                env,
-                capsules,
-                inflation: settings.inflation,
-                activation: 0.0,
-                speed_floor: 0.0,
-                samples: 1,
-            },
-            tolerance: settings.tolerance,
-            report_horizon: settings.report_horizon,
+        start: Option<&[f64]>,
+    ) -> Result<Self, BaselineError> {
+        let mut model = CollisionModel::new(
+            robot,
+            env,
+            capsules,
+            boxes,
+            settings.inflation,
+            0.0,
+            0.0,
+            1,
+            settings.tolerance,
+            settings.separation_tolerance,
+        );
+        if let (Some(q0), true) = (start, settings.start_contacts) {
+            let starts = model.find_start_contacts(q0)?;
+            model = model.with_start_contacts(starts);
         }
+        Ok(Self {
+            model,
+            report_horizon: settings.report_horizon,
+        })
     }
 
     /// Smallest inflated signed distance at `q`, looking `horizon` m far.
@@ -561,13 +581,14 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
         Ok(self.model.config_distance(q, horizon)?)
     }
 
-    /// Whether `q` is accepted (inflated distance ≥ −tolerance).
-    pub(crate) fn is_free(&self, q: &[f64]) -> Result<bool, BaselineError> {
-        Ok(self.distance(q, 0.0)? >= -self.tolerance)
+    /// Smallest acceptance margin at `q` (m; `≥ 0`: accepted).
+    pub(crate) fn margin(&self, q: &[f64]) -> Result<f64, BaselineError> {
+        Ok(self.model.config_margin(q)?)
     }
 
-    pub(crate) fn accepts(&self, distance: f64) -> bool {
-        distance >= -self.tolerance
+    /// Whether `q` is accepted (every pair by the planner's rule).
+    pub(crate) fn is_free(&self, q: &[f64]) -> Result<bool, BaselineError> {
+        Ok(self.margin(q)? >= 0.0)
     }
 
     /// Whether the straight joint-space edge `a → b` is free at every interior point spaced at
@@ -614,20 +635,22 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
         traj: &dyn TimedTrajectory,
         resolution: f64,
         max_speed: f64,
-    ) -> Result<(f64, f64), BaselineError> {
+    ) -> Result<(f64, f64, f64), BaselineError> {
         let n = traj.dof();
         let d = traj.duration();
         let dt = resolution / max_speed.max(1e-9);
         let count = ((d / dt).ceil() as usize).max(1);
         let (mut q, mut v, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        let mut worst = (f64::INFINITY, 0.0);
+        let mut worst = (f64::INFINITY, 0.0, f64::INFINITY);
         for k in 0..=count {
             let t = d * k as f64 / count as f64;
             traj.state_into(t, &mut q, &mut v, &mut a);
             let dist = self.distance(&q, self.report_horizon)?;
             if dist < worst.0 {
-                worst = (dist, t);
+                worst.0 = dist;
+                worst.1 = t;
             }
+            worst.2 = worst.2.min(self.margin(&q)?);
         }
         Ok(worst)
     }
@@ -652,10 +675,10 @@ pub(crate) fn time_and_check<R: Robot + ?Sized, E: CollisionEnv + ?Sized>(
 ) -> Result<Timed, BaselineError> {
     let max_speed = limits.velocity.iter().copied().fold(0.0, f64::max);
     let check = |traj: BaselineTrajectory, deviation: Option<f64>| {
-        let (clearance, clearance_time) =
+        let (clearance, clearance_time, margin) =
             checker.trajectory_clearance(&traj, settings.check_resolution, max_speed)?;
         Ok::<_, BaselineError>(Timed {
-            collision_free: checker.accepts(clearance),
+            collision_free: margin >= 0.0,
             trajectory: traj,
             clearance,
             clearance_time,

@@ -223,6 +223,7 @@ where
         &pick.start,
         &pick.goal,
         &pick.capsules,
+        &pick.boxes,
         settings,
     )
 }
@@ -239,6 +240,7 @@ pub fn rrt_star_between<R, E>(
     start: &[f64],
     goal: &[f64],
     capsules: &[AttachedCapsule],
+    boxes: &[bomp_robots::AttachedBox],
     settings: &RrtSettings,
 ) -> Result<BaselineResult, BaselineError>
 where
@@ -251,10 +253,10 @@ where
     let n = robot.dof();
     super::check_configuration("start", start, limits)?;
     super::check_configuration("goal", goal, limits)?;
-    if capsules.is_empty() {
+    if capsules.is_empty() && boxes.is_empty() {
         return Err(BaselineError::invalid(
             "capsules",
-            "no tool or box capsules to check for collisions",
+            "no tool or box shapes to check for collisions",
         ));
     }
     let lo = settings
@@ -280,7 +282,7 @@ where
         ));
     }
 
-    let checker = Checker::new(robot, env, capsules, &settings.collision);
+    let checker = Checker::new(robot, env, capsules, boxes, &settings.collision, Some(start))?;
     let mut details = RrtDetails {
         seed: settings.seed,
         ..RrtDetails::default()
@@ -299,9 +301,9 @@ where
     };
     let d_start = checker.distance(start, checker.report_horizon)?;
     let d_goal = checker.distance(goal, checker.report_horizon)?;
-    let early = if !checker.accepts(d_start) {
+    let early = if !checker.is_free(start)? {
         Some(BaselineStatus::StartInCollision { clearance: d_start })
-    } else if !checker.accepts(d_goal) {
+    } else if !checker.is_free(goal)? {
         Some(BaselineStatus::GoalInCollision { clearance: d_goal })
     } else {
         None

@@ -283,6 +283,7 @@ struct Ctx<'a, R: ?Sized, E: ?Sized> {
     limits: &'a JointLimits,
     checker: Checker<'a, R, E>,
     capsules: &'a [AttachedCapsule],
+    boxes: &'a [bomp_robots::AttachedBox],
     settings: &'a UodSettings,
 }
 
@@ -308,22 +309,29 @@ impl<R: Robot + InverseKinematics + ?Sized, E: CollisionEnv + ?Sized> Ctx<'_, R,
             return Ok(Err(StepStop::Jump(jump)));
         }
         // accept/reject only (horizon 0 is the cheapest query; penetrations are still exact)
-        let d = self.checker.distance(&q, 0.0)?;
-        if !self.checker.accepts(d) {
-            return Ok(Err(StepStop::Collision(d)));
+        let m = self.checker.margin(&q)?;
+        if m < 0.0 {
+            return Ok(Err(StepStop::Collision(m)));
         }
         Ok(Ok(q))
     }
 
-    /// Lowest z of the inflated capsules with the tip at `pose`.
+    /// Lowest z of the inflated capsules and boxes with the tip at `pose`.
     fn lowest_z(&self, pose: &Isometry3<f64>) -> f64 {
-        self.capsules
-            .iter()
-            .map(|c| {
-                let w = c.to_world(pose, self.settings.collision.inflation);
-                w.segment.a.z.min(w.segment.b.z) - w.radius
-            })
-            .fold(f64::INFINITY, f64::min)
+        let infl = self.settings.collision.inflation;
+        let caps = self.capsules.iter().map(|c| {
+            let w = c.to_world(pose, infl);
+            w.segment.a.z.min(w.segment.b.z) - w.radius
+        });
+        let boxes = self.boxes.iter().map(|b| {
+            let ob = bomp_environments::OrientedBox {
+                pose: b.world_pose(pose),
+                half_extents: b.half_extents,
+                radius: b.radius + infl,
+            };
+            ob.pose.translation.vector.z - ob.world_half_widths().z - ob.radius
+        });
+        caps.chain(boxes).fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -430,17 +438,25 @@ where
     let limits = robot.limits();
     super::check_configuration("start", &pick.start, limits)?;
     super::check_configuration("goal", &pick.goal, limits)?;
-    if pick.capsules.is_empty() {
+    if pick.capsules.is_empty() && pick.boxes.is_empty() {
         return Err(BaselineError::invalid(
             "pick.capsules",
-            "no tool or box capsules to check for collisions",
+            "no tool or box shapes to check for collisions",
         ));
     }
     let ctx = Ctx {
         robot,
         limits,
-        checker: Checker::new(robot, env, &pick.capsules, &settings.collision),
+        checker: Checker::new(
+            robot,
+            env,
+            &pick.capsules,
+            &pick.boxes,
+            &settings.collision,
+            Some(&pick.start),
+        )?,
         capsules: &pick.capsules,
+        boxes: &pick.boxes,
         settings,
     };
     let mut details = UodDetails {
@@ -469,7 +485,7 @@ where
     let d_start = ctx
         .checker
         .distance(&pick.start, ctx.checker.report_horizon)?;
-    if !ctx.checker.accepts(d_start) {
+    if !ctx.checker.is_free(&pick.start)? {
         return fail(
             result,
             details,
@@ -479,7 +495,7 @@ where
     let d_goal = ctx
         .checker
         .distance(&pick.goal, ctx.checker.report_horizon)?;
-    if !ctx.checker.accepts(d_goal) {
+    if !ctx.checker.is_free(&pick.goal)? {
         return fail(
             result,
             details,

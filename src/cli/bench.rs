@@ -4,7 +4,11 @@ use std::io::Write as _;
 use std::path::PathBuf;
 
 use super::{progress, write_atomic, WorkcellArg};
-use crate::bench::{load_pick, markdown_table, run_method, scene_files, BenchSettings, Method};
+use crate::bench::{
+    inconsistent_records, load_pick, markdown_table, run_method, scene_files, BenchSettings,
+    LoadedPick, Method,
+};
+use crate::scene::BoxModel;
 use crate::{BompError, Workcell};
 
 /// Arguments of `bomp bench`.
@@ -31,6 +35,9 @@ pub struct BenchArgs {
     /// Use only the first N scenes.
     #[arg(long)]
     pub limit: Option<usize>,
+    /// How the grasped box is modelled for every method and the verification.
+    #[arg(long, value_enum, default_value_t = super::plan::BoxModelArg::Cuboid)]
+    pub box_model: super::plan::BoxModelArg,
     #[command(flatten)]
     workcell: WorkcellArg,
 }
@@ -53,6 +60,7 @@ pub(super) fn run(
     let settings = BenchSettings {
         methods: methods.clone(),
         seeds: args.seeds,
+        box_model: BoxModel::from(args.box_model),
         ..BenchSettings::default()
     };
     let mut lines = match &args.out {
@@ -70,12 +78,25 @@ pub(super) fn run(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
-        match load_pick(f, &cell)? {
-            None => excluded += 1,
-            Some((scene, pick)) => {
+        let loaded = load_pick(f, &cell, settings.box_model)?;
+        if let LoadedPick::Inconsistent(why) = &loaded {
+            tracing::warn!(scene = %name, "{why}");
+        }
+        match loaded {
+            LoadedPick::NoGrasp => excluded += 1,
+            other => {
                 feasible += 1;
                 for &m in &methods {
-                    for r in run_method(m, &name, &scene, &pick, &cell, &settings)? {
+                    let rs = match &other {
+                        LoadedPick::Ready {
+                            scene,
+                            pick,
+                            images,
+                        } => run_method(m, &name, scene, pick, images.as_ref(), &cell, &settings)?,
+                        _ if m.unavailable().is_some() => Vec::new(),
+                        _ => inconsistent_records(m, &name, settings.seeds),
+                    };
+                    for r in rs {
                         if let (Some(file), Some(p)) = (lines.as_mut(), &args.out) {
                             let text = serde_json::to_string(&r)
                                 .map_err(|e| BompError::invalid("record", e.to_string()))?;
@@ -93,7 +114,8 @@ pub(super) fn run(
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let table = markdown_table(&records, &methods, feasible, excluded);
+    let mut table = markdown_table(&records, &methods, feasible, excluded);
+    table.push_str(&format!("\nBox model: {}.\n", settings.box_model.as_str()));
     write!(out, "{table}").map_err(|source| BompError::Io {
         action: "write",
         path: "<stdout>".into(),

@@ -6,7 +6,7 @@ use bomp_solvers::QpBackend;
 
 use super::write_atomic;
 use crate::scene::{prepare_pick, PickSettings, Scene};
-use crate::{BompError, Planner, PlanningProblem, Workcell};
+use crate::{BompError, Planner, Workcell};
 
 /// Arguments of `bomp demo`.
 #[derive(Debug, clap::Args)]
@@ -47,18 +47,14 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             return Ok(());
         }
     };
+    let pick_box_model = pick.box_model;
     scene.target_box = pick.grasp.box_index;
     scene.goal_q = Some(pick.goal.clone());
     let g = &pick.grasp;
     w(out, format!("grasp     box {} at [{:.3}, {:.3}, {:.3}], normal [{:.2}, {:.2}, {:.2}], {} cells carved", g.box_index.unwrap_or(0), g.suction_point[0], g.suction_point[1], g.suction_point[2], g.normal[0], g.normal[1], g.normal[2], pick.carved.len()))?;
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )
-    .map_err(|e| BompError::invalid("problem", e.to_string()))?
-    .with_grasp(pick.grasp.clone());
+    let problem = pick
+        .problem(&cell.robot)
+        .map_err(|e| BompError::invalid("problem", e.to_string()))?;
     let mut planner = Planner::new(
         cell.robot.clone(),
         pick.env,
@@ -69,6 +65,9 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         .map_err(|e| BompError::invalid("plan", e.to_string()))?;
     let m = &report.metrics;
     w(out, format!("status    {}", report.status.as_str()))?;
+    if let Some(d) = &report.detail {
+        w(out, format!("detail    {d}"))?;
+    }
     if let Some(t) = &report.trajectory {
         w(
             out,
@@ -128,6 +127,8 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         let input = crate::trajectory_file::TrajectoryFileInput {
             robot: &cell.robot,
             capsules: problem.capsules(),
+            boxes: problem.boxes(),
+            box_model: pick_box_model,
             inflation: planner.settings().inflation,
             grasp: problem.grasp(),
             metrics: &report.metrics,
@@ -146,6 +147,7 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             robot: &cell.robot,
             limits: bomp_robots::Robot::limits(&cell.robot),
             capsules: problem.capsules(),
+            boxes: problem.boxes(),
             tool_length: cell.spec.tool.length,
             env: planner.env(),
             bin: &scene.bin,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use bomp_solvers::QpBackend;
 
 use super::{write_atomic, WorkcellArg};
-use crate::scene::{prepare_pick, Pick, PickSettings, Scene};
+use crate::scene::{prepare_pick_with_images, BoxModel, Pick, PickSettings, Scene, SceneImages};
 use crate::trajectory_file::{trajectory_json, TrajectoryFileInput};
 use crate::{
     BompError, JacobianMode, LoadedWorkcell, PlanReport, PlanStatus, Planner, PlannerSettings,
@@ -45,8 +45,30 @@ pub struct PlanArgs {
     /// Also write controller-rate samples at this period, s (e.g. 0.008).
     #[arg(long, value_name = "SECONDS")]
     pub sample_period: Option<f64>,
+    /// How the grasped box is modelled: its real cuboid (carving only its own cells, start
+    /// contacts that may only separate), or the paper's bounding capsules (the ablation).
+    #[arg(long, value_enum, default_value_t = BoxModelArg::Cuboid)]
+    pub box_model: BoxModelArg,
     #[command(flatten)]
     workcell: WorkcellArg,
+}
+
+/// `--box-model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BoxModelArg {
+    /// The box as its real cuboid (default).
+    Cuboid,
+    /// The paper's capsule bound, carving by the capsules, no start contacts.
+    Capsules,
+}
+
+impl From<BoxModelArg> for BoxModel {
+    fn from(a: BoxModelArg) -> Self {
+        match a {
+            BoxModelArg::Cuboid => BoxModel::Cuboid,
+            BoxModelArg::Capsules => BoxModel::Capsules,
+        }
+    }
 }
 
 /// `--mode`.
@@ -99,7 +121,9 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     }
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
     let scene = Scene::from_file(&args.scene)?;
-    let settings = PlannerSettings {
+    let box_model = BoxModel::from(args.box_model);
+    let images = SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
+    let settings = box_model.planner_settings(PlannerSettings {
         mode: match args.mode {
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,
@@ -109,23 +133,20 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,
         },
         ..PlannerSettings::default()
-    };
+    });
     let pick_settings = PickSettings {
         inflation: settings.inflation,
         tolerance: settings.acceptance_tolerance,
+        box_model,
         ..PickSettings::default()
     };
-    let pick = prepare_pick(&scene, &cell, &pick_settings)?.map_err(|f| BompError::NoPick {
-        message: f.to_string(),
-    })?;
-    let problem = PlanningProblem::new(
-        &cell.robot,
-        pick.start.clone(),
-        pick.goal.clone(),
-        pick.capsules.clone(),
-    )
-    .map_err(|e| BompError::invalid("problem", e.to_string()))?
-    .with_grasp(pick.grasp.clone());
+    let pick = prepare_pick_with_images(&scene, &cell, &pick_settings, images.as_ref())?
+        .map_err(|f| BompError::NoPick {
+            message: f.to_string(),
+        })?;
+    let problem = pick
+        .problem(&cell.robot)
+        .map_err(|e| BompError::invalid("problem", e.to_string()))?;
     let report = match args.backend {
         BackendArg::Clarabel => plan_with(
             &cell,
@@ -152,6 +173,18 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     };
     let m = &report.metrics;
     w(out, format!("status     {}", report.status.as_str()))?;
+    if let Some(d) = &report.detail {
+        w(out, format!("detail     {d}"))?;
+    }
+    w(
+        out,
+        format!(
+            "box model  {} ({} cells carved{})",
+            box_model.as_str(),
+            pick.carved.len(),
+            if images.is_some() { ", from the instance image" } else { "" }
+        ),
+    )?;
     if let Some(t) = &report.trajectory {
         w(
             out,
@@ -177,6 +210,8 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         let input = TrajectoryFileInput {
             robot: &cell.robot,
             capsules: problem.capsules(),
+            boxes: problem.boxes(),
+            box_model,
             inflation: settings.inflation,
             grasp: problem.grasp(),
             metrics: &report.metrics,
@@ -196,6 +231,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             robot: &cell.robot,
             limits: bomp_robots::Robot::limits(&cell.robot),
             capsules: problem.capsules(),
+            boxes: problem.boxes(),
             tool_length: cell.spec.tool.length,
             env: &pick.env,
             bin: &scene.bin,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use super::{write_json, WorkcellArg};
 use crate::scene::Scene;
 use crate::trajectory_file::TrajectoryFile;
-use crate::verify::{verify, VerifySettings};
+use crate::verify::VerifySettings;
 use crate::{BompError, Workcell};
 
 /// Arguments of `bomp verify`.
@@ -40,7 +40,8 @@ pub(super) fn run(args: VerifyArgs, out: &mut dyn std::io::Write) -> Result<(), 
         samples_per_segment: args.samples.max(1),
         ..VerifySettings::default()
     };
-    let report = verify(&scene, &file, &cell, &settings)?;
+    let images = crate::scene::SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
+    let report = crate::verify::verify_with_images(&scene, &file, &cell, &settings, images.as_ref())?;
     let io = |source| BompError::Io {
         action: "write",
         path: "<stdout>".into(),

@@ -14,11 +14,32 @@
 //! differentiate the same function. Because a constant-jerk segment's position is exactly the
 //! cubic Hermite interpolant of its end states, D_t depends only on `q_t, v_t, q_{t+1}, v_{t+1}`:
 //! the four blocks of the paper's linearized constraint.
+//!
+//! # Shapes and contacts
+//!
+//! The robot carries capsules (the tool; the paper's capsule bound of the grasped box) and
+//! oriented boxes (the grasped box as its real cuboid, rounded by the inflation), each fixed to a
+//! link. Every sample asks the environment for **every** obstacle within the activation distance
+//! ([`CollisionEnv::contacts`]); each contact adds its own term, so a box wedged between two
+//! neighbours is pushed by both. The weight `w_kc` of a (sample, shape) pair uses the speed of
+//! its closest contact's witness. `∂d/∂q = gradientᵀ J(q)` with `J` the point Jacobian of the
+//! shape's link at the contact's witness (the environment returns the true derivative, the
+//! move-up rule included).
+//!
+//! # Start contacts that may only separate
+//!
+//! At the grasp the box touches its support, its neighbours, perhaps a wall. Every (shape,
+//! obstacle) pair closer than the activation distance at `q0` is a [`StartContact`] with its
+//! start distance `d0`; along the motion such a pair may not come closer than
+//! `d0 − separation_tolerance`: its cost threshold is `min(δ, d0 − tol)` and it is accepted while
+//! `d ≥ min(−acceptance, d0 − tol)`. Every other pair keeps `δ` and `−acceptance`. A pair is
+//! identified by the shape's index (capsules first, then boxes) and the environment's obstacle
+//! index; the rule holds over the whole motion (a pair that has cleared may come back no closer
+//! than it started — in a bin the motion never returns there).
 
-use bomp_environments::CollisionEnv;
-use bomp_robots::{AttachedCapsule, Robot};
-use nalgebra::Vector3;
-use parry3d_f64::shape::Capsule;
+use bomp_environments::{CollisionEnv, Contact, OrientedBox, QueryShape};
+use bomp_robots::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, Robot};
+use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::sqp::JacobianMode;
 use crate::{PlanError, Trajectory};
@@ -39,27 +60,6 @@ fn hermite(s: f64) -> ([f64; 4], [f64; 4]) {
             -6.0 * s2 + 6.0 * s,
             3.0 * s2 - 2.0 * s,
         ],
-    )
-}
-
-/// ∂distance/∂(rigid translation of the query capsule) for one clearance.
-///
-/// For a plain distance this is the clearance's unit direction. Under the move-up rule the
-/// distance is `−δ` with `δ = z_top + s − p.z`, `s = √(R² − h²)` at the axis point `p` that needs the
-/// largest lift (`h` its horizontal distance to the column axis through `c`); its gradient is
-/// `((p − c)_xy / s, 1)`: lifting clears it at rate 1 and moving away from the column axis helps
-/// too. `s = p.z − z_top − distance` is recovered from the clearance itself (the column top is
-/// `env_point`), so no column radius is needed; it is floored at 1 cm where the point grazes the
-/// column's rim.
-pub fn distance_gradient(cl: &bomp_environments::Clearance) -> Vector3<f64> {
-    if !cl.move_up {
-        return cl.direction;
-    }
-    let s = (cl.point.z - cl.env_point.z - cl.distance).max(0.01);
-    Vector3::new(
-        (cl.point.x - cl.env_point.x) / s,
-        (cl.point.y - cl.env_point.y) / s,
-        1.0,
     )
 }
 
@@ -86,17 +86,53 @@ pub struct SegmentCost {
     /// Smallest inflated signed distance over the samples that came within the activation
     /// distance (m); `+∞` when none did.
     pub min_distance: f64,
+    /// Smallest acceptance margin `d − accepted(pair)` over the samples (m; `≥ 0` means every
+    /// sample is accepted); `+∞` when nothing came within the activation distance.
+    pub min_margin: f64,
 }
 
-/// Everything needed to evaluate collision costs: robot, environment, attached capsules.
+/// A (shape, obstacle) pair closer than the activation distance at the start configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StartContact {
+    /// Shape index: capsules first, then boxes, in the problem's order.
+    pub shape: usize,
+    /// The environment's obstacle index.
+    pub obstacle: usize,
+    /// Inflated signed distance at the start, m.
+    pub distance: f64,
+}
+
+/// One contact of one of the robot's shapes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapeContact {
+    /// Shape index: capsules first, then boxes.
+    pub shape: usize,
+    /// The contact (inflated distance).
+    pub contact: Contact,
+}
+
+/// Result of a dense check of a trajectory in the collision model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DenseCheck {
+    /// Smallest acceptance margin (m; `≥ 0`: every sample accepted), capped at the horizon.
+    pub min_margin: f64,
+    /// Smallest inflated distance of the pairs that are not start contacts (m), capped at the
+    /// horizon: the clearance to everything the robot did not start touching.
+    pub min_clearance: f64,
+}
+
+/// Everything needed to evaluate collision costs: robot, environment, attached shapes, and the
+/// start contacts that may only separate.
 pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     /// The robot.
     pub robot: &'a R,
     /// The environment.
     pub env: &'a E,
-    /// Capsules fixed to the tip link.
+    /// Capsules fixed to links (the tool; the capsule bound of the grasped box).
     pub capsules: &'a [AttachedCapsule],
-    /// Radius added to every capsule, m.
+    /// Oriented boxes fixed to links (the grasped box as its cuboid).
+    pub boxes: &'a [AttachedBox],
+    /// Radius added to every shape, m.
     pub inflation: f64,
     /// Activation distance δ, m.
     pub activation: f64,
@@ -104,35 +140,271 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     pub speed_floor: f64,
     /// Samples per segment K.
     pub samples: usize,
+    /// A sample is accepted when every pair's inflated distance is `≥ −acceptance` (start
+    /// contacts: see the [module docs](self)), m.
+    pub acceptance: f64,
+    /// How much closer than at the start a start contact may come, m.
+    pub separation_tolerance: f64,
+    /// Start contacts, sorted by `(shape, obstacle)` (see [`CollisionModel::with_start_contacts`]).
+    pub start_contacts: Vec<StartContact>,
 }
 
-impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
-    fn world_capsules(&self, q: &[f64], out: &mut Vec<Capsule>) -> Result<(), PlanError> {
-        let pose = self.robot.tip_pose(q).map_err(PlanError::numerical)?;
+/// The translational point Jacobian of one link as an affine map of the point:
+/// `J_i(p) = v_i + ω_i × p`, from three point-Jacobian calls; then each contact costs `6n` flops.
+struct LinkJacobian {
+    v: Vec<Vector3<f64>>,
+    w: Vec<Vector3<f64>>,
+}
+
+impl LinkJacobian {
+    fn new<R: Robot + ?Sized>(robot: &R, q: &[f64], link: usize) -> Result<Self, PlanError> {
+        let n = q.len();
+        let mut v = vec![Vector3::zeros(); n];
+        let mut jx = vec![Vector3::zeros(); n];
+        let mut jy = vec![Vector3::zeros(); n];
+        robot
+            .point_jacobian(q, link, &Point3::origin(), &mut v)
+            .map_err(PlanError::numerical)?;
+        robot
+            .point_jacobian(q, link, &Point3::new(1.0, 0.0, 0.0), &mut jx)
+            .map_err(PlanError::numerical)?;
+        robot
+            .point_jacobian(q, link, &Point3::new(0.0, 1.0, 0.0), &mut jy)
+            .map_err(PlanError::numerical)?;
+        // ω × x̂ = (0, ω_z, −ω_y), ω × ŷ = (−ω_z, 0, ω_x).
+        let w = (0..n)
+            .map(|i| {
+                let (a, b) = (jx[i] - v[i], jy[i] - v[i]);
+                Vector3::new(b.z, -a.z, a.y)
+            })
+            .collect();
+        Ok(LinkJacobian { v, w })
+    }
+
+    /// `∂d/∂q_i = gᵀ J_i(p)`.
+    #[inline]
+    fn directional(&self, i: usize, p: &Point3<f64>, g: &Vector3<f64>) -> f64 {
+        g.dot(&(self.v[i] + self.w[i].cross(&p.coords)))
+    }
+
+    /// Linear velocity of the point `p` for joint rates `qd`.
+    fn point_velocity(&self, p: &Point3<f64>, qd: &[f64]) -> Vector3<f64> {
+        (0..qd.len())
+            .map(|i| (self.v[i] + self.w[i].cross(&p.coords)) * qd[i])
+            .sum()
+    }
+}
+
+impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
+    /// A model with no start contacts. `acceptance` is the planner's acceptance tolerance and
+    /// `separation_tolerance` how much closer than at the start a start contact may come.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        robot: &'a R,
+        env: &'a E,
+        capsules: &'a [AttachedCapsule],
+        boxes: &'a [AttachedBox],
+        inflation: f64,
+        activation: f64,
+        speed_floor: f64,
+        samples: usize,
+        acceptance: f64,
+        separation_tolerance: f64,
+    ) -> Self {
+        CollisionModel {
+            robot,
+            env,
+            capsules,
+            boxes,
+            inflation,
+            activation,
+            speed_floor,
+            samples,
+            acceptance,
+            separation_tolerance,
+            start_contacts: Vec::new(),
+        }
+    }
+
+    /// Replaces the start contacts (sorted here).
+    pub fn with_start_contacts(mut self, contacts: Vec<StartContact>) -> Self {
+        self.set_start_contacts(contacts);
+        self
+    }
+
+    /// Replaces the start contacts (sorted here; a duplicate pair keeps its first distance).
+    pub fn set_start_contacts(&mut self, mut contacts: Vec<StartContact>) {
+        contacts.sort_by_key(|c| (c.shape, c.obstacle));
+        contacts.dedup_by_key(|c| (c.shape, c.obstacle));
+        self.start_contacts = contacts;
+    }
+
+    /// Number of shapes (capsules, then boxes).
+    pub fn num_shapes(&self) -> usize {
+        self.capsules.len() + self.boxes.len()
+    }
+
+    /// What shape `i` is (tool or box).
+    pub fn shape_role(&self, i: usize) -> CapsuleRole {
+        if i < self.capsules.len() {
+            self.capsules[i].role
+        } else {
+            self.boxes[i - self.capsules.len()].role
+        }
+    }
+
+    /// A short name of shape `i` for messages (`"tool capsule 0"`, `"box cuboid 0"`).
+    pub fn shape_name(&self, i: usize) -> String {
+        let role = match self.shape_role(i) {
+            CapsuleRole::Tool => "tool",
+            CapsuleRole::Box => "box",
+        };
+        if i < self.capsules.len() {
+            format!("{role} capsule {i}")
+        } else {
+            format!("{role} cuboid {}", i - self.capsules.len())
+        }
+    }
+
+    fn link_of(&self, i: usize) -> usize {
+        let l = if i < self.capsules.len() {
+            self.capsules[i].link
+        } else {
+            self.boxes[i - self.capsules.len()].link
+        };
+        match l {
+            AttachLink::Tip => self.robot.tip_link(),
+            AttachLink::Link(k) => k,
+        }
+    }
+
+    /// World-frame, inflated shapes at `q` (capsules, then boxes) with the link each is on.
+    fn world_shapes(&self, q: &[f64], out: &mut Vec<(QueryShape, usize)>) -> Result<(), PlanError> {
         out.clear();
-        out.extend(
-            self.capsules
-                .iter()
-                .map(|c| c.to_world(&pose, self.inflation)),
-        );
+        let tip = self.robot.tip_link();
+        let all_tip = (0..self.num_shapes()).all(|i| self.link_of(i) == tip);
+        let mut poses = Vec::new();
+        let tip_pose = self.robot.tip_pose(q).map_err(PlanError::numerical)?;
+        if !all_tip {
+            poses = vec![Isometry3::identity(); self.robot.num_links()];
+            self.robot
+                .link_poses(q, &mut poses)
+                .map_err(PlanError::numerical)?;
+        }
+        let pose_of = |link: usize| -> Result<Isometry3<f64>, PlanError> {
+            if link == tip {
+                Ok(tip_pose)
+            } else {
+                poses.get(link).copied().ok_or_else(|| PlanError::Invalid {
+                    what: "attached shape".into(),
+                    message: format!(
+                        "is fixed to link {link}, but the robot has {} links",
+                        self.robot.num_links()
+                    ),
+                })
+            }
+        };
+        for (i, c) in self.capsules.iter().enumerate() {
+            let link = self.link_of(i);
+            let pose = pose_of(link)?;
+            out.push((QueryShape::Capsule(c.to_world(&pose, self.inflation)), link));
+        }
+        for (k, b) in self.boxes.iter().enumerate() {
+            let link = self.link_of(self.capsules.len() + k);
+            let pose = pose_of(link)?;
+            out.push((
+                QueryShape::Cuboid(OrientedBox {
+                    pose: b.world_pose(&pose),
+                    half_extents: b.half_extents,
+                    radius: b.radius + self.inflation,
+                }),
+                link,
+            ));
+        }
         Ok(())
     }
 
-    /// Smallest inflated signed distance of the capsules at configuration `q` (m), looking
+    /// `(cost threshold, accepted threshold)` of the pair (shape, obstacle), m.
+    #[inline]
+    pub fn thresholds(&self, shape: usize, obstacle: usize) -> (f64, f64) {
+        match self
+            .start_contacts
+            .binary_search_by_key(&(shape, obstacle), |c| (c.shape, c.obstacle))
+        {
+            Ok(k) => {
+                let floor = self.start_contacts[k].distance - self.separation_tolerance;
+                (self.activation.min(floor), (-self.acceptance).min(floor))
+            }
+            Err(_) => (self.activation, -self.acceptance),
+        }
+    }
+
+    /// Whether (shape, obstacle) is a start contact.
+    pub fn is_start_contact(&self, shape: usize, obstacle: usize) -> bool {
+        self.start_contacts
+            .binary_search_by_key(&(shape, obstacle), |c| (c.shape, c.obstacle))
+            .is_ok()
+    }
+
+    /// Every contact of every shape at `q` closer than `max_distance` (inflated distances).
+    pub fn config_contacts(&self, q: &[f64], max_distance: f64) -> Result<Vec<ShapeContact>, PlanError> {
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        self.world_shapes(q, &mut shapes)?;
+        let mut buf = Vec::new();
+        let mut out = Vec::new();
+        for (i, (s, _)) in shapes.iter().enumerate() {
+            self.env.contacts(s, max_distance, &mut buf);
+            out.extend(buf.iter().map(|c| ShapeContact {
+                shape: i,
+                contact: *c,
+            }));
+        }
+        Ok(out)
+    }
+
+    /// Smallest inflated signed distance of the shapes at configuration `q` (m), looking
     /// `horizon` m far (returns `horizon` when nothing is closer).
     pub fn config_distance(&self, q: &[f64], horizon: f64) -> Result<f64, PlanError> {
-        let mut caps = Vec::with_capacity(self.capsules.len());
-        self.world_capsules(q, &mut caps)?;
-        Ok(caps
+        Ok(self
+            .config_contacts(q, horizon)?
             .iter()
-            .filter_map(|c| self.env.clearance(c, horizon))
-            .map(|c| c.distance)
+            .map(|c| c.contact.distance)
             .fold(horizon, f64::min))
     }
 
+    /// Smallest acceptance margin at `q` (m): `≥ 0` when every pair is accepted (start contacts
+    /// by their own rule); capped at `activation + acceptance`.
+    pub fn config_margin(&self, q: &[f64]) -> Result<f64, PlanError> {
+        let cap = self.activation + self.acceptance;
+        Ok(self
+            .config_contacts(q, self.activation.max(0.0))?
+            .iter()
+            .map(|c| c.contact.distance - self.thresholds(c.shape, c.obstacle()).1)
+            .fold(cap, f64::min))
+    }
+
+    /// The start contacts at `q0`: every pair closer than the activation distance, except a
+    /// tool that penetrates (deeper than the acceptance tolerance): a tool gets no allowance, so
+    /// such a start stays unaccepted.
+    pub fn find_start_contacts(&self, q0: &[f64]) -> Result<Vec<StartContact>, PlanError> {
+        Ok(self
+            .config_contacts(q0, self.activation.max(0.0))?
+            .iter()
+            .filter(|c| {
+                !(self.shape_role(c.shape) == CapsuleRole::Tool
+                    && c.contact.distance < -self.acceptance)
+            })
+            .map(|c| StartContact {
+                shape: c.shape,
+                obstacle: c.contact.obstacle,
+                distance: c.contact.distance,
+            })
+            .collect())
+    }
+
     /// Evaluates D_t. With `weights = None` the CHOMP weights are computed here (and written
-    /// into `weights_out`); with `Some` they are held fixed. `grad` receives the analytic
-    /// gradient when given.
+    /// into `weights_out`, one per (sample, shape)); with `Some` they are held fixed. `grad`
+    /// receives the analytic gradient when given. Returns `(D_t, min distance, min margin)`.
     pub fn eval(
         &self,
         seg: SegmentEnds<'_>,
@@ -140,22 +412,23 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
         weights: Option<&[f64]>,
         mut weights_out: Option<&mut Vec<f64>>,
         mut grad: Option<&mut [f64]>,
-    ) -> Result<(f64, f64), PlanError> {
+    ) -> Result<(f64, f64, f64), PlanError> {
         let n = seg.q0.len();
-        let nc = self.capsules.len();
+        let ns = self.num_shapes();
         let k_total = self.samples;
         let mut q = vec![0.0; n];
         let mut qd = vec![0.0; n];
-        let mut jac = vec![Vector3::zeros(); n];
-        let mut caps = Vec::with_capacity(nc);
-        let tip = self.robot.tip_link();
+        let mut shapes = Vec::with_capacity(ns);
+        let mut contacts: Vec<Contact> = Vec::new();
+        let mut jac_cache: Vec<(usize, LinkJacobian)> = Vec::new();
         if let Some(w) = weights_out.as_deref_mut() {
             w.clear();
         }
         if let Some(g) = grad.as_deref_mut() {
             g.iter_mut().for_each(|x| *x = 0.0);
         }
-        let (mut value, mut min_d) = (0.0, f64::INFINITY);
+        let (mut value, mut min_d, mut min_margin) = (0.0, f64::INFINITY, f64::INFINITY);
+        let need_jac = weights.is_none() || grad.is_some();
         for k in 1..=k_total {
             let s = k as f64 / k_total as f64;
             let (b, db) = hermite(s);
@@ -170,26 +443,37 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                     + db[3] * dt * seg.v1[i])
                     / dt;
             }
-            self.world_capsules(&q, &mut caps)?;
-            for (c, cap) in caps.iter().enumerate() {
-                let idx = (k - 1) * nc + c;
-                let Some(cl) = self.env.clearance(cap, self.activation) else {
+            self.world_shapes(&q, &mut shapes)?;
+            jac_cache.clear();
+            for (si, (shape, link)) in shapes.iter().enumerate() {
+                let idx = (k - 1) * ns + si;
+                self.env.contacts(shape, self.activation, &mut contacts);
+                let Some(closest) = contacts
+                    .iter()
+                    .min_by(|a, b| a.distance.total_cmp(&b.distance))
+                    .copied()
+                else {
                     if let Some(w) = weights_out.as_deref_mut() {
                         w.push(self.speed_floor / k_total as f64);
                     }
                     continue;
                 };
-                min_d = min_d.min(cl.distance);
-                let need_jac = weights.is_none() || grad.is_some();
-                if need_jac {
-                    self.robot
-                        .point_jacobian(&q, tip, &cl.point, &mut jac)
-                        .map_err(PlanError::numerical)?;
-                }
+                let jac = if need_jac {
+                    let pos = match jac_cache.iter().position(|(l, _)| l == link) {
+                        Some(p) => p,
+                        None => {
+                            jac_cache.push((*link, LinkJacobian::new(self.robot, &q, *link)?));
+                            jac_cache.len() - 1
+                        }
+                    };
+                    Some(&jac_cache[pos].1)
+                } else {
+                    None
+                };
                 let w = match weights {
                     Some(w) => w[idx],
                     None => {
-                        let pd: Vector3<f64> = jac.iter().zip(&qd).map(|(j, v)| j * *v).sum();
+                        let pd = jac.map_or(Vector3::zeros(), |j| j.point_velocity(&closest.point, &qd));
                         let w = (pd.norm() + self.speed_floor) / k_total as f64;
                         if let Some(wo) = weights_out.as_deref_mut() {
                             wo.push(w);
@@ -197,25 +481,29 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                         w
                     }
                 };
-                let viol = self.activation - cl.distance;
-                if viol <= 0.0 {
-                    continue;
-                }
-                value += w * viol;
-                if let Some(g) = grad.as_deref_mut() {
-                    let dir = distance_gradient(&cl);
-                    for i in 0..n {
-                        // ∂d/∂q_i = ∇_p dᵀ J_i; the cost is −w·d.
-                        let dq = -w * dir.dot(&jac[i]);
-                        g[i] += b[0] * dq;
-                        g[n + i] += b[1] * dt * dq;
-                        g[2 * n + i] += b[2] * dq;
-                        g[3 * n + i] += b[3] * dt * dq;
+                for c in &contacts {
+                    let (cost_thr, accept_thr) = self.thresholds(si, c.obstacle);
+                    min_d = min_d.min(c.distance);
+                    min_margin = min_margin.min(c.distance - accept_thr);
+                    let viol = cost_thr - c.distance;
+                    if viol <= 0.0 {
+                        continue;
+                    }
+                    value += w * viol;
+                    if let (Some(g), Some(j)) = (grad.as_deref_mut(), jac) {
+                        for i in 0..n {
+                            // ∂d/∂q_i = gradientᵀ J_i(point); the cost is −w·d.
+                            let dq = -w * j.directional(i, &c.point, &c.gradient);
+                            g[i] += b[0] * dq;
+                            g[n + i] += b[1] * dt * dq;
+                            g[2 * n + i] += b[2] * dq;
+                            g[3 * n + i] += b[3] * dt * dq;
+                        }
                     }
                 }
             }
         }
-        Ok((value, min_d))
+        Ok((value, min_d, min_margin))
     }
 
     /// D_t with its gradient by the chosen method.
@@ -230,16 +518,19 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
         let mut grad = vec![0.0; 4 * n];
         match mode {
             JacobianMode::Analytic => {
-                let (value, min_distance) = self.eval(seg, dt, None, None, Some(&mut grad))?;
+                let (value, min_distance, min_margin) =
+                    self.eval(seg, dt, None, None, Some(&mut grad))?;
                 Ok(SegmentCost {
                     value,
                     grad,
                     min_distance,
+                    min_margin,
                 })
             }
             JacobianMode::FiniteDifference => {
                 let mut weights = Vec::new();
-                let (value, min_distance) = self.eval(seg, dt, None, Some(&mut weights), None)?;
+                let (value, min_distance, min_margin) =
+                    self.eval(seg, dt, None, Some(&mut weights), None)?;
                 let mut x: Vec<f64> = [seg.q0, seg.v0, seg.q1, seg.v1].concat();
                 for k in 0..4 * n {
                     let orig = x[k];
@@ -261,38 +552,57 @@ impl<R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'_, R, E> {
                     value,
                     grad,
                     min_distance,
+                    min_margin,
                 })
             }
         }
     }
 
-    /// Smallest inflated signed distance over the exact constant-jerk trajectory, sampled
-    /// `samples` times per segment (m; `horizon` when nothing comes closer than `horizon`).
-    pub fn min_distance_dense(
+    /// Dense check of the exact constant-jerk trajectory, sampled `samples` times per segment:
+    /// the smallest acceptance margin and the clearance to non-start pairs, both capped at
+    /// `horizon` (m).
+    pub fn dense_check(
         &self,
         traj: &Trajectory,
         samples: usize,
         horizon: f64,
-    ) -> Result<f64, PlanError> {
+    ) -> Result<DenseCheck, PlanError> {
         let n = traj.dof;
         let mut q = vec![0.0; n];
         let mut v = vec![0.0; n];
-        let mut caps = Vec::with_capacity(self.capsules.len());
-        let mut min_d = horizon;
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        let mut contacts = Vec::new();
+        let look = horizon.max(self.activation);
+        let mut out = DenseCheck {
+            min_margin: horizon,
+            min_clearance: horizon,
+        };
         for t in 0..traj.horizon() {
             for k in 0..=samples {
                 if k == 0 && t > 0 {
                     continue;
                 }
                 traj.eval_segment(t, k as f64 / samples as f64, &mut q, &mut v);
-                self.world_capsules(&q, &mut caps)?;
-                for cap in &caps {
-                    if let Some(c) = self.env.clearance(cap, horizon) {
-                        min_d = min_d.min(c.distance);
+                self.world_shapes(&q, &mut shapes)?;
+                for (si, (shape, _)) in shapes.iter().enumerate() {
+                    self.env.contacts(shape, look, &mut contacts);
+                    for c in &contacts {
+                        let (_, accept) = self.thresholds(si, c.obstacle);
+                        out.min_margin = out.min_margin.min(c.distance - accept);
+                        if !self.is_start_contact(si, c.obstacle) {
+                            out.min_clearance = out.min_clearance.min(c.distance);
+                        }
                     }
                 }
             }
         }
-        Ok(min_d)
+        Ok(out)
+    }
+}
+
+impl ShapeContact {
+    /// The obstacle index.
+    pub fn obstacle(&self) -> usize {
+        self.contact.obstacle
     }
 }

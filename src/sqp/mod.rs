@@ -5,7 +5,9 @@ mod collision;
 mod layout;
 mod settings;
 
-pub use collision::{distance_gradient, CollisionModel, SegmentCost, SegmentEnds};
+pub use collision::{
+    CollisionModel, DenseCheck, SegmentCost, SegmentEnds, ShapeContact, StartContact,
+};
 pub use layout::Layout;
 pub use settings::{JacobianMode, PlannerSettings, SearchMode};
 
@@ -56,6 +58,8 @@ pub enum SqpOutcome {
         last: Option<Trajectory>,
         /// Its worst inflated clearance, m.
         min_distance: f64,
+        /// Its worst acceptance margin (m; negative: some pair is not accepted).
+        min_margin: f64,
     },
     /// The wall-clock budget ran out.
     TimeLimit,
@@ -74,6 +78,12 @@ impl Linearization {
         self.costs
             .iter()
             .map(|c| c.min_distance)
+            .fold(f64::INFINITY, f64::min)
+    }
+    fn min_margin(&self) -> f64 {
+        self.costs
+            .iter()
+            .map(|c| c.min_margin)
             .fold(f64::INFINITY, f64::min)
     }
 }
@@ -117,15 +127,18 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             n: robot.dof(),
             h: settings.horizon,
         };
-        let model = CollisionModel {
+        let model = CollisionModel::new(
             robot,
             env,
-            capsules: problem.capsules(),
-            inflation: settings.inflation,
-            activation: settings.activation_distance,
-            speed_floor: settings.speed_floor,
-            samples: settings.samples_per_segment,
-        };
+            problem.capsules(),
+            problem.boxes(),
+            settings.inflation,
+            settings.activation_distance,
+            settings.speed_floor,
+            settings.samples_per_segment,
+            settings.acceptance_tolerance,
+            settings.separation_tolerance,
+        );
         Self {
             model,
             backend,
@@ -146,6 +159,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
     /// The collision model (for start/goal checks and verification).
     pub fn model(&self) -> &CollisionModel<'a, R, E> {
         &self.model
+    }
+
+    /// Sets the start contacts that may only separate (see [`CollisionModel`]).
+    pub fn set_start_contacts(&mut self, contacts: Vec<StartContact>) {
+        self.model.set_start_contacts(contacts);
     }
 
     fn linearize(&mut self, x: &[f64], dt: f64) -> Result<Linearization, PlanError> {
@@ -386,7 +404,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                     let true_merit = jerk_cost(&self.layout, &x_new, dt) + weight * lin_new.total();
                     let approx = merit - model_merit;
                     let exact = merit - true_merit;
-                    tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), status = ?out.status, qp_iters = out.iterations, qp_s = out.solve_time.as_secs_f64(), rebuilt = out.details.rebuilt, "sqp step");
+                    tracing::debug!(dt, weight, trust, merit, model_merit, true_merit, min_d = lin_new.min_distance(), min_margin = lin_new.min_margin(), status = ?out.status, qp_iters = out.iterations, qp_s = out.solve_time.as_secs_f64(), rebuilt = out.details.rebuilt, "sqp step");
                     let first = !have_dynamic_iterate;
                     if first || (approx > 0.0 && exact > 0.0) {
                         x = x_new;
@@ -400,8 +418,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                                 trust *= s.trust_shrink.sqrt();
                             }
                         }
-                        let md = lin.min_distance();
-                        if md >= -s.acceptance_tolerance {
+                        let md = lin.min_margin();
+                        if md >= 0.0 {
                             let traj = self.unpack(&x, dt);
                             if self.verify(&traj)? {
                                 feasible_x = Some(x.clone());
@@ -440,10 +458,14 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         }
         let (last, min_distance) = match best_in_collision {
             Some((bx, d)) => (Some(self.unpack(&bx, dt)), d),
-            None if have_dynamic_iterate => (Some(self.unpack(&x, dt)), lin.min_distance()),
+            None if have_dynamic_iterate => (Some(self.unpack(&x, dt)), lin.min_margin()),
             None => (None, f64::NEG_INFINITY),
         };
-        Ok(SqpOutcome::InCollision { last, min_distance })
+        Ok(SqpOutcome::InCollision {
+            last,
+            min_distance: lin.min_distance(),
+            min_margin: min_distance,
+        })
     }
 
     /// Dense check of a candidate: limits in continuous time, endpoint error, collisions at
@@ -469,9 +491,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         if end_err > 1e-6 {
             return Ok(false);
         }
-        let d =
-            self.model
-                .min_distance_dense(traj, self.settings.verify_samples_per_segment, 1e-3)?;
-        Ok(d >= -self.settings.acceptance_tolerance)
+        let d = self
+            .model
+            .dense_check(traj, self.settings.verify_samples_per_segment, 1e-3)?;
+        Ok(d.min_margin >= 0.0)
     }
 }

@@ -41,6 +41,14 @@ pub struct PlannerSettings {
     /// A sample counts as collision-free when its inflated distance is ≥ −this, m
     /// (default: 0.01, equal to the inflation, so accepted plans keep the real capsules apart).
     pub acceptance_tolerance: f64,
+    /// How much closer than at the start a start contact (a pair closer than the activation
+    /// distance at the grasp: the box on its support, against a neighbour or a wall) may come, m
+    /// (default: 0.001). Such pairs may only separate.
+    pub separation_tolerance: f64,
+    /// Pairs closer than the activation distance at the start may only separate (default: true).
+    /// False gives the paper's rule: any penetration at the start is `start_in_collision` (the
+    /// capsule box-model ablation).
+    pub start_contacts: bool,
     /// The collision cost of a sample is `w · max(0, activation_distance − d)` with `d` the
     /// inflated distance, m (default: 0.005).
     pub activation_distance: f64,
@@ -99,6 +107,8 @@ impl Default for PlannerSettings {
             inflation: 0.01,
             acceptance_tolerance: 0.01,
             activation_distance: 0.005,
+            separation_tolerance: 0.001,
+            start_contacts: true,
             speed_floor: 0.1,
             collision_weight: 1e4,
             penalty_increase: 10.0,
@@ -144,6 +154,7 @@ impl PlannerSettings {
             ("inflation", self.inflation),
             ("acceptance_tolerance", self.acceptance_tolerance),
             ("activation_distance", self.activation_distance),
+            ("separation_tolerance", self.separation_tolerance),
             ("speed_floor", self.speed_floor),
         ] {
             if !nonneg(x) {

@@ -1,0 +1,463 @@
+//! Query shapes of the [`CollisionEnv`](crate::CollisionEnv) seam and the contacts they return.
+//!
+//! A query is a world-frame [`QueryShape`]: a capsule (the tool) or an [`OrientedBox`] (the
+//! grasped box as its real cuboid, optionally rounded by a small radius — the planner's 1 cm
+//! inflation). An environment answers with one [`Contact`] per obstacle within the activation
+//! distance ([`CollisionEnv::contacts`](crate::CollisionEnv::contacts)), so a box wedged between
+//! two neighbours is pushed by both.
+//!
+//! # The derivative a contact carries
+//!
+//! For a rigid motion of the query shape (translation `τ`, rotation `ω` about the world origin),
+//! the first-order change of the contact's distance is
+//!
+//! `δd = gradientᵀ (τ + ω × point)`
+//!
+//! i.e. `gradient` applied to the velocity of the query shape's **material point** `point`. With
+//! the point Jacobian `J(q)` of the link the shape is fixed to, evaluated at `point`,
+//! `∂d/∂q = gradientᵀ J(q)`: the planner needs nothing else (and patches nothing).
+//! [`Contact::twist_gradient`] gives the same derivative as a 6-vector.
+//!
+//! - For a plain signed distance `gradient` is the unit normal that moves the shape away from the
+//!   obstacle and `point` is the query's witness.
+//! - Under the paper's move-up rule the distance is `−δ`, `δ` the smallest upward shift that
+//!   clears the obstacle; `gradient = n / n_z` (`n` the unit contact normal of the cleared
+//!   position), which is `+z` when the contact is straight above the obstacle's top and tilts
+//!   away from the column axis otherwise (moving sideways off the column helps too). `n_z` is
+//!   floored at [`MIN_MOVE_UP_NORMAL_Z`] where a contact grazes the column's side.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use parry3d_f64::shape::Capsule;
+
+use crate::error::EnvError;
+
+/// Floor of the vertical normal component in a move-up gradient `n / n_z` (at grazing contact the
+/// true gradient is unbounded; the floor caps its length at 1 / 0.1 = 10).
+pub const MIN_MOVE_UP_NORMAL_Z: f64 = 0.1;
+
+/// An oriented cuboid, optionally rounded: the set of points within `radius` of the box
+/// `pose · [−h, h]` (`h = half_extents`). World frame, metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientedBox {
+    /// World-from-box pose (box centre and axes).
+    pub pose: Isometry3<f64>,
+    /// Half edge lengths along the box's own x, y, z axes, m (each ≥ 0).
+    pub half_extents: Vector3<f64>,
+    /// Rounding radius added around the box, m (≥ 0; the planner passes its inflation).
+    pub radius: f64,
+}
+
+impl OrientedBox {
+    /// A validated box: finite pose, finite non-negative half extents, finite radius ≥ 0.
+    pub fn new(
+        pose: Isometry3<f64>,
+        half_extents: Vector3<f64>,
+        radius: f64,
+    ) -> Result<Self, EnvError> {
+        let b = OrientedBox {
+            pose,
+            half_extents,
+            radius,
+        };
+        if !b.is_valid() {
+            return Err(EnvError::field(
+                "oriented_box",
+                format!(
+                    "needs a finite pose, finite half extents >= 0 and a finite radius >= 0; got half extents {:?}, radius {radius}",
+                    half_extents.as_slice()
+                ),
+            ));
+        }
+        Ok(b)
+    }
+
+    /// Whether every number is finite, the half extents are ≥ 0 and the radius is ≥ 0.
+    pub fn is_valid(&self) -> bool {
+        let t = &self.pose.translation.vector;
+        let q = &self.pose.rotation.coords;
+        t.iter().chain(q.iter()).all(|x| x.is_finite())
+            && self.half_extents.iter().all(|x| x.is_finite() && *x >= 0.0)
+            && self.radius.is_finite()
+            && self.radius >= 0.0
+    }
+
+    /// The same box with `extra` added to its rounding radius.
+    pub fn inflated(&self, extra: f64) -> Self {
+        OrientedBox {
+            radius: self.radius + extra,
+            ..*self
+        }
+    }
+
+    /// World-frame half widths of the core box's axis-aligned bounding box (without `radius`).
+    pub fn world_half_widths(&self) -> Vector3<f64> {
+        let m = self.pose.rotation.to_rotation_matrix().into_inner();
+        m.abs() * self.half_extents
+    }
+
+    /// The eight corners of the core box, world frame.
+    pub fn corners(&self) -> [Point3<f64>; 8] {
+        let h = self.half_extents;
+        std::array::from_fn(|i| {
+            let s = |k: usize| if i & (1 << k) != 0 { 1.0 } else { -1.0 };
+            self.pose * Point3::new(s(0) * h.x, s(1) * h.y, s(2) * h.z)
+        })
+    }
+}
+
+/// A world-frame query shape.
+#[derive(Clone, Copy, Debug)]
+pub enum QueryShape {
+    /// A capsule (segment and radius).
+    Capsule(Capsule),
+    /// An oriented, optionally rounded cuboid.
+    Cuboid(OrientedBox),
+}
+
+impl QueryShape {
+    /// Whether the shape's numbers are finite and in range (non-finite shapes get no contacts).
+    pub fn is_valid(&self) -> bool {
+        match self {
+            QueryShape::Capsule(c) => crate::env::capsule_is_finite(c) && c.radius >= 0.0,
+            QueryShape::Cuboid(b) => b.is_valid(),
+        }
+    }
+}
+
+/// One obstacle within the activation distance of a query shape (see the [module docs](self)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Signed distance, m: positive when separated, negative = penetration; under the move-up
+    /// rule minus the smallest upward shift that clears the obstacle.
+    pub distance: f64,
+    /// Witness on the query shape's core (capsule axis, or the box surface without its rounding
+    /// radius), world frame: the material point whose velocity `gradient` applies to.
+    pub point: Point3<f64>,
+    /// Witness on the obstacle (for height maps on the column's axis), world frame.
+    pub env_point: Point3<f64>,
+    /// `∂distance / ∂(velocity of the material point at point)`, see the module docs.
+    pub gradient: Vector3<f64>,
+    /// True when the paper's move-up rule replaced the plain distance.
+    pub move_up: bool,
+    /// The obstacle's identity: the cell index `r * cols + c` for height maps (padded grid), the
+    /// object index for scenes. Stable for a given environment, so contacts can be paired over
+    /// time (start contacts).
+    pub obstacle: usize,
+}
+
+impl Contact {
+    /// The derivative of `distance` with respect to a rigid twist of the query shape,
+    /// `(∂d/∂τ, ∂d/∂ω)` with the rotation taken about the world origin.
+    pub fn twist_gradient(&self) -> (Vector3<f64>, Vector3<f64>) {
+        (self.gradient, self.point.coords.cross(&self.gradient))
+    }
+}
+
+/// A core box prepared for many queries against vertical lines (the height-map columns).
+///
+/// For the vertical line through `(cx, cy)`, `g(z)` is the squared distance from `(cx, cy, z)` to
+/// the core box; it is convex and piecewise quadratic in `z` with at most six breakpoints (where
+/// the line crosses a slab of the box). Both the plain distance to a column and the move-up lift
+/// follow from it in closed form (see [`BoxColumnQuery::column`]).
+#[derive(Clone, Copy, Debug)]
+pub struct BoxColumnQuery {
+    /// Box axes as rows (world → box frame).
+    rt: Matrix3<f64>,
+    /// Box centre, world.
+    o: Vector3<f64>,
+    h: Vector3<f64>,
+    /// `z` direction in the box frame (`rt · ẑ`).
+    u: Vector3<f64>,
+    /// Lowest world z of the core box.
+    pub z_min: f64,
+    /// Highest world z of the core box.
+    pub z_max: f64,
+    /// World-frame half widths of the core box's AABB.
+    pub half_widths: Vector3<f64>,
+    /// Centre of the box, world.
+    pub center: Point3<f64>,
+    /// Rounding radius of the query.
+    pub radius: f64,
+}
+
+/// The result of [`BoxColumnQuery::column`] for one column.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ColumnHit {
+    /// Signed distance (or `−δ` under the move-up rule), m.
+    pub distance: f64,
+    /// Witness on the core box, world.
+    pub point: Point3<f64>,
+    /// Witness on the column axis, world.
+    pub env_point: Point3<f64>,
+    /// See [`Contact::gradient`].
+    pub gradient: Vector3<f64>,
+    /// Whether the move-up rule applied.
+    pub move_up: bool,
+}
+
+/// Quadratic `a z² + b z + c` of `g` on the piece containing `z`.
+#[inline]
+fn piece(p0: &Vector3<f64>, u: &Vector3<f64>, h: &Vector3<f64>, z: f64) -> (f64, f64, f64) {
+    let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
+    for i in 0..3 {
+        let w = p0[i] + z * u[i];
+        let off = if w > h[i] {
+            p0[i] - h[i]
+        } else if w < -h[i] {
+            p0[i] + h[i]
+        } else {
+            continue;
+        };
+        a += u[i] * u[i];
+        b += 2.0 * u[i] * off;
+        c += off * off;
+    }
+    (a, b, c)
+}
+
+#[inline]
+fn g_at(p0: &Vector3<f64>, u: &Vector3<f64>, h: &Vector3<f64>, z: f64) -> f64 {
+    let mut s = 0.0;
+    for i in 0..3 {
+        let w = (p0[i] + z * u[i]).abs() - h[i];
+        if w > 0.0 {
+            s += w * w;
+        }
+    }
+    s
+}
+
+impl BoxColumnQuery {
+    /// Prepares `b` (its rounding radius is added to the column radius by [`Self::column`]).
+    pub fn new(b: &OrientedBox) -> Self {
+        let m = b.pose.rotation.to_rotation_matrix().into_inner();
+        let rt = m.transpose();
+        let half_widths = m.abs() * b.half_extents;
+        let o = b.pose.translation.vector;
+        BoxColumnQuery {
+            rt,
+            o,
+            h: b.half_extents,
+            u: rt * Vector3::z(),
+            z_min: o.z - half_widths.z,
+            z_max: o.z + half_widths.z,
+            half_widths,
+            center: Point3::from(o),
+            radius: b.radius,
+        }
+    }
+
+    /// Sorted breakpoints of `g` for the line whose box-frame origin is `p0`; returns the count.
+    #[inline]
+    fn breakpoints(&self, p0: &Vector3<f64>, out: &mut [f64; 6]) -> usize {
+        let mut n = 0;
+        for i in 0..3 {
+            let ui = self.u[i];
+            if ui.abs() > 1e-12 {
+                out[n] = (self.h[i] - p0[i]) / ui;
+                out[n + 1] = (-self.h[i] - p0[i]) / ui;
+                n += 2;
+            }
+        }
+        // Insertion sort of at most six values.
+        for i in 1..n {
+            let mut j = i;
+            while j > 0 && out[j - 1] > out[j] {
+                out.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        n
+    }
+
+    /// Piece `k` of `n + 1` pieces: `(lo, hi, a representative point)`.
+    #[inline]
+    fn piece_bounds(bp: &[f64; 6], n: usize, k: usize) -> (f64, f64, f64) {
+        let lo = if k == 0 { f64::NEG_INFINITY } else { bp[k - 1] };
+        let hi = if k == n { f64::INFINITY } else { bp[k] };
+        let rep = match (lo.is_finite(), hi.is_finite()) {
+            (true, true) => 0.5 * (lo + hi),
+            (false, true) => hi - 1.0,
+            (true, false) => lo + 1.0,
+            (false, false) => 0.0,
+        };
+        (lo, hi, rep)
+    }
+
+    /// The unconstrained minimizer of `g` over all `z`.
+    #[inline]
+    fn argmin(&self, p0: &Vector3<f64>, bp: &[f64; 6], n: usize) -> f64 {
+        for k in 0..=n {
+            let (lo, hi, rep) = Self::piece_bounds(bp, n, k);
+            let (a, b, _) = piece(p0, &self.u, &self.h, rep);
+            if a > 1e-24 {
+                let zq = -b / (2.0 * a);
+                if zq <= hi {
+                    return zq.max(lo);
+                }
+            } else {
+                // g is constant on this piece (the line runs inside every slab whose axis it
+                // crosses): any point of it is a minimizer.
+                return rep;
+            }
+        }
+        bp[n.saturating_sub(1)]
+    }
+
+    /// The smallest `z` with `g(z) ≤ r2`, given that `g(z_star) ≤ r2`.
+    #[inline]
+    fn lowest_within(&self, p0: &Vector3<f64>, bp: &[f64; 6], n: usize, r2: f64, z_star: f64) -> f64 {
+        for k in 0..=n {
+            let (lo, hi, rep) = Self::piece_bounds(bp, n, k);
+            if lo > z_star {
+                break;
+            }
+            let hi = hi.min(z_star);
+            if g_at(p0, &self.u, &self.h, hi) > r2 {
+                continue; // still outside at the piece's right end
+            }
+            if lo.is_finite() && g_at(p0, &self.u, &self.h, lo) <= r2 {
+                return lo;
+            }
+            let (a, b, c) = piece(p0, &self.u, &self.h, rep.min(hi));
+            let cc = c - r2;
+            if a <= 1e-24 {
+                return if lo.is_finite() { lo } else { hi };
+            }
+            let disc = (b * b - 4.0 * a * cc).max(0.0);
+            // Smaller root, in the numerically stable form.
+            let sq = disc.sqrt();
+            let z1 = if b >= 0.0 {
+                (-b - sq) / (2.0 * a)
+            } else {
+                (2.0 * cc) / (-b + sq)
+            };
+            return z1.clamp(if lo.is_finite() { lo } else { z1 }, hi);
+        }
+        z_star
+    }
+
+    /// Box-frame origin of the vertical line through `(cx, cy)`.
+    #[inline]
+    fn line_origin(&self, cx: f64, cy: f64) -> Vector3<f64> {
+        self.rt * (Vector3::new(cx, cy, 0.0) - self.o)
+    }
+
+    /// World point of the core box closest to the box-frame point `p`.
+    #[inline]
+    fn closest_on_box(&self, p: &Vector3<f64>) -> Point3<f64> {
+        let c = Vector3::new(
+            p.x.clamp(-self.h.x, self.h.x),
+            p.y.clamp(-self.h.y, self.h.y),
+            p.z.clamp(-self.h.z, self.h.z),
+        );
+        Point3::from(self.rt.transpose() * c + self.o)
+    }
+
+    /// Exact signed distance (with the move-up rule) between the rounded box and the column
+    /// capsule whose axis is vertical through `(cx, cy)` from `z_bottom` up to `z_top`, with
+    /// radius `rc`; `None` when the plain distance is `≥ max_distance`.
+    ///
+    /// With `R = rc + radius`: when the core box comes within `rc` of the axis (it enters the
+    /// column capsule) the result is `−δ`, `δ = max(0, z_top − m)` and `m` the lowest point of the
+    /// rounded box (radius `R`) on the column's vertical line — the smallest upward shift after
+    /// which the query clears the column's top cap; otherwise the plain distance
+    /// `dist(core, axis) − R`. Both are closed forms of the piecewise quadratic `g`.
+    pub fn column(
+        &self,
+        cx: f64,
+        cy: f64,
+        z_bottom: f64,
+        z_top: f64,
+        rc: f64,
+        max_distance: f64,
+    ) -> Option<ColumnHit> {
+        let big_r = rc + self.radius;
+        let p0 = self.line_origin(cx, cy);
+        let mut bp = [0.0; 6];
+        let n = self.breakpoints(&p0, &mut bp);
+        let z_star = self.argmin(&p0, &bp, n);
+        let z_c = z_star.clamp(z_bottom, z_top);
+        let d2 = g_at(&p0, &self.u, &self.h, z_c);
+        let d_axis = d2.sqrt();
+        let plain = d_axis - big_r;
+        if plain >= max_distance {
+            return None;
+        }
+        if d_axis <= rc {
+            // Move-up: the lowest point of the rounded box on the line.
+            let m = self.lowest_within(&p0, &bp, n, big_r * big_r, z_star);
+            let delta = (z_top - m).max(0.0);
+            let pl = p0 + self.u * m;
+            let b = self.closest_on_box(&pl);
+            let line_pt = Point3::new(cx, cy, m);
+            let nrm = (b - line_pt) / big_r.max(1e-12);
+            let nz = nrm.z.max(MIN_MOVE_UP_NORMAL_Z);
+            let gradient = Vector3::new(nrm.x / nz, nrm.y / nz, 1.0);
+            return Some(ColumnHit {
+                distance: -delta,
+                point: b,
+                env_point: Point3::new(cx, cy, z_top),
+                gradient,
+                move_up: true,
+            });
+        }
+        let pl = p0 + self.u * z_c;
+        let b = self.closest_on_box(&pl);
+        let e = Point3::new(cx, cy, z_c);
+        let diff = b - e;
+        let len = diff.norm();
+        let gradient = if len > 0.0 {
+            diff / len
+        } else {
+            Vector3::z()
+        };
+        Some(ColumnHit {
+            distance: plain,
+            point: b,
+            env_point: e,
+            gradient,
+            move_up: false,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    fn bx(rot: UnitQuaternion<f64>, c: [f64; 3], h: [f64; 3], r: f64) -> OrientedBox {
+        OrientedBox::new(
+            Isometry3::from_parts(Translation3::new(c[0], c[1], c[2]), rot),
+            Vector3::new(h[0], h[1], h[2]),
+            r,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn flat_box_over_a_column_lifts_by_its_depth() {
+        let b = bx(UnitQuaternion::identity(), [0.0, 0.0, 0.0], [0.1, 0.05, 0.02], 0.0);
+        let q = BoxColumnQuery::new(&b);
+        // Column top 1 cm above the box bottom, axis under the box: lift = 1 cm + rc.
+        let hit = q.column(0.02, 0.01, -1.0, -0.01, 0.015, 0.1).unwrap();
+        assert!(hit.move_up);
+        assert!((hit.distance + (0.01 + 0.015)).abs() < 1e-12, "{hit:?}");
+        assert!((hit.gradient - Vector3::z()).norm() < 1e-12);
+        // Beside the box, 5 cm away horizontally from the +x face, column below the top: plain.
+        let hit = q.column(0.15, 0.0, -1.0, 0.0, 0.015, 0.1).unwrap();
+        assert!(!hit.move_up);
+        assert!((hit.distance - (0.05 - 0.015)).abs() < 1e-12);
+        assert!((hit.gradient + Vector3::x()).norm() < 1e-12);
+        assert!(q.column(0.15, 0.0, -1.0, 0.0, 0.015, 0.03).is_none());
+    }
+
+    #[test]
+    fn validation() {
+        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(f64::NAN, 0.1, 0.1), 0.0).is_err());
+        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(-0.1, 0.1, 0.1), 0.0).is_err());
+        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(0.1, 0.1, 0.1), -1.0).is_err());
+        assert!(OrientedBox::new(Isometry3::identity(), Vector3::zeros(), 0.0).is_ok());
+    }
+}
