@@ -5,8 +5,7 @@ use std::hint::black_box;
 use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::sqp::{CollisionModel, SegmentEnds};
 use bomp::{
-    planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, SearchMode,
-    Workcell,
+    planner_clarabel_settings, JacobianMode, Planner, PlannerSettings, SearchMode, Workcell,
 };
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -17,8 +16,7 @@ fn plan(c: &mut Criterion) {
     let pick = prepare_pick(&scene, &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = pick.problem(&cell.robot)
-    .unwrap();
+    let problem = pick.problem(&cell.robot).unwrap();
     let mut group = c.benchmark_group("plan");
     group.sample_size(10);
     for (name, mode) in [
@@ -56,8 +54,7 @@ fn plan(c: &mut Criterion) {
         0.01,
         0.001,
     );
-    let starts = model.find_start_contacts(&pick.start).unwrap();
-    let model = model.with_start_contacts(starts);
+    let model = model.with_start(&pick.start).unwrap();
     let q1: Vec<f64> = pick
         .start
         .iter()

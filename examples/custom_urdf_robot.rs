@@ -60,14 +60,13 @@ impl CollisionEnv for Table {
         };
         let distance = low.z - radius;
         if distance < max_distance {
-            out.push(Contact {
+            out.push(Contact::plain(
                 distance,
-                point: low,
-                env_point: Point3::new(low.x, low.y, 0.0),
-                gradient: Vector3::z(),
-                move_up: false,
-                obstacle: 0,
-            });
+                low,
+                Point3::new(low.x, low.y, 0.0),
+                Vector3::z(),
+                0,
+            ));
         }
     }
     fn name(&self) -> &str {

@@ -8,7 +8,9 @@ use bomp_solvers::QpBackend;
 use serde::Serialize;
 
 use crate::baselines::{rrt_star, up_over_down, RrtSettings, UodSettings};
-use crate::scene::{prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene, SceneImages};
+use crate::scene::{
+    prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene, SceneImages,
+};
 use crate::timeopt::rest_to_rest_time;
 use crate::verify::{verify_timed, CollisionInput, VerifySettings};
 use crate::warmstart::LinearWarmStart;
@@ -217,6 +219,7 @@ pub fn run_method(
                 boxes: &pick.boxes,
                 box_model: pick.box_model,
                 grasped_box: grasped,
+                inflation: PlannerSettings::default().inflation,
                 images,
             };
             let report = verify_timed(
@@ -388,7 +391,9 @@ pub fn load_pick(
                 pick: Box::new(p),
                 images,
             },
-            Err(f @ PickFailure::InconsistentScene { .. }) => LoadedPick::Inconsistent(f.to_string()),
+            Err(f @ PickFailure::InconsistentScene { .. }) => {
+                LoadedPick::Inconsistent(f.to_string())
+            }
             Err(_) => LoadedPick::NoGrasp,
         },
     )
@@ -405,7 +410,11 @@ pub fn inconsistent_records(method: Method, scene_name: &str, seeds: u64) -> Vec
         .map(|k| BenchRecord {
             scene: scene_name.to_string(),
             method,
-            seed: if n > 1 || matches!(method, Method::Rrt1s | Method::Rrt10s) { k + 1 } else { 0 },
+            seed: if n > 1 || matches!(method, Method::Rrt1s | Method::Rrt10s) {
+                k + 1
+            } else {
+                0
+            },
             status: "start_in_collision".into(),
             success: false,
             exact_ok: false,
@@ -489,7 +498,9 @@ pub fn markdown_table(
             f(mean_std(&ratio)),
         ));
     }
-    s.push_str("\nStatuses (runs per status; `success` needs `solved` and every verification check):\n\n");
+    s.push_str(
+        "\nStatuses (runs per status; `success` needs `solved` and every verification check):\n\n",
+    );
     for &m in methods {
         let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m).collect();
         if rs.is_empty() {
@@ -504,7 +515,12 @@ pub fn markdown_table(
         }
         counts.sort();
         let text: Vec<String> = counts.iter().map(|(k, c)| format!("{k} {c}")).collect();
-        s.push_str(&format!("- {}: {} of {}\n", m.name(), text.join(", "), rs.len()));
+        s.push_str(&format!(
+            "- {}: {} of {}\n",
+            m.name(),
+            text.join(", "),
+            rs.len()
+        ));
     }
     s
 }

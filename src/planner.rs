@@ -299,8 +299,22 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             return Ok(r);
         }
         if settings.start_contacts {
-            let starts = sqp.model().find_start_contacts(problem.start())?;
-            sqp.set_start_contacts(starts);
+            if let Some((shape, obstacle, depth)) = sqp
+                .model()
+                .box_start_penetration(problem.start(), settings.max_start_penetration)?
+            {
+                let detail = format!(
+                    "{} penetrates obstacle {obstacle} ({}) by {depth:.4} m at the start (plain distance, inflated by {} m; more than max_start_penetration = {} m: an inconsistent scene)",
+                    sqp.model().shape_name(shape),
+                    sqp.model().env.name(),
+                    settings.inflation,
+                    settings.max_start_penetration
+                );
+                let mut r = finish(PlanStatus::StartInCollision, None, sqp.stats, metrics, None);
+                r.detail = Some(detail);
+                return Ok(r);
+            }
+            sqp.set_start(problem.start())?;
         }
         let goal_contacts = sqp.model().config_contacts(problem.goal(), 0.0)?;
         if let Some(c) = goal_contacts
@@ -423,7 +437,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         }
         let clearance = sqp
             .model()
-            .dense_check(&best, settings.verify_samples_per_segment, CLEARANCE_HORIZON)?
+            .dense_check(
+                &best,
+                settings.verify_samples_per_segment,
+                CLEARANCE_HORIZON,
+            )?
             .min_clearance
             + settings.inflation;
         Ok(finish(

@@ -223,8 +223,8 @@ impl SceneImages {
             path: p.to_path_buf(),
             message: e.to_string(),
         };
-        let (w, h, depth) = bomp_environments::read_depth_png_mm_file(&dpath)
-            .map_err(|e| env_err(&dpath, e))?;
+        let (w, h, depth) =
+            bomp_environments::read_depth_png_mm_file(&dpath).map_err(|e| env_err(&dpath, e))?;
         let file = std::fs::File::open(&ipath).map_err(|source| BompError::Io {
             action: "read",
             path: ipath.clone(),
@@ -423,20 +423,18 @@ pub fn pick_environment(
         }
         BoxModel::Cuboid => {
             let cells = match images {
-                Some(img) => {
-                    bomp_environments::target_cells_from_instances(
-                        env.height_map(),
-                        &img.depth,
-                        &img.instances,
-                        &img.camera,
-                        u16::try_from(target + 1).map_err(|_| {
-                            BompError::invalid("target_box", "too large for an instance id")
-                        })?,
-                        Some(&scene.boxes[target]),
-                        settings.carve_tolerance,
-                    )
-                    .map_err(env_err)?
-                }
+                Some(img) => bomp_environments::target_cells_from_instances(
+                    env.height_map(),
+                    &img.depth,
+                    &img.instances,
+                    &img.camera,
+                    u16::try_from(target + 1).map_err(|_| {
+                        BompError::invalid("target_box", "too large for an instance id")
+                    })?,
+                    Some((&scene.boxes, target)),
+                    settings.carve_tolerance,
+                )
+                .map_err(env_err)?,
                 None => bomp_environments::target_cells_from_pose(
                     env.height_map(),
                     &scene.boxes,

@@ -105,6 +105,75 @@ impl Trajectory {
         }
     }
 
+    /// The dynamically consistent trajectory (exact constant-jerk integration from rest at
+    /// `knots[0]`) that ends at rest exactly at the last knot and passes as close as possible to
+    /// the interior knots: per joint, `min Σ_t (q_t − knot_t)² + ε Σ_t (h³ j_t)²` subject to
+    /// `q_H = knot_H`, `v_H = a_H = 0` (a 19 × 19 KKT solve for H = 16; ε = 1e-6 keeps it well
+    /// posed). Turns a geometric path of knots — a lift-first seed — into a trajectory the SQP
+    /// can start from without first repairing its dynamics. `None` when `knots` has fewer than
+    /// three knots or the solve fails.
+    pub fn fit_knots(knots: &[f64], dof: usize, t_step: f64) -> Option<Self> {
+        let dof1 = dof.max(1);
+        let hp1 = knots.len() / dof1;
+        if hp1 < 3 || knots.len() != hp1 * dof || !(t_step > 0.0) {
+            return None;
+        }
+        let h = hp1 - 1;
+        let h3 = t_step * t_step * t_step;
+        // Unit-jerk responses: column s holds (q_1..q_H, v_H, a_H) for j_s = 1 / h³.
+        let zero = vec![0.0; 1];
+        let mut resp = nalgebra::DMatrix::<f64>::zeros(h + 2, h);
+        for sgm in 0..h {
+            let mut j = vec![0.0; h];
+            j[sgm] = 1.0 / h3;
+            let t = Trajectory::from_jerk(&zero, &zero, &zero, j, t_step);
+            for k in 1..=h {
+                resp[(k - 1, sgm)] = t.q[k];
+            }
+            resp[(h, sgm)] = t.v[h] * t_step;
+            resp[(h + 1, sgm)] = t.a[h] * t_step * t_step;
+        }
+        let a_int = resp.rows(0, h - 1).into_owned(); // interior knots 1..H-1
+        let c = resp.rows(h - 1, 3).into_owned(); // q_H, v̂_H, â_H
+        let eps = 1e-6;
+        let mut kkt = nalgebra::DMatrix::<f64>::zeros(h + 3, h + 3);
+        let ata = a_int.transpose() * &a_int;
+        for r in 0..h {
+            for cc in 0..h {
+                kkt[(r, cc)] = 2.0 * ata[(r, cc)] + if r == cc { 2.0 * eps } else { 0.0 };
+            }
+            for k in 0..3 {
+                kkt[(r, h + k)] = c[(k, r)];
+                kkt[(h + k, r)] = c[(k, r)];
+            }
+        }
+        let lu = kkt.lu();
+        let mut j = vec![0.0; h * dof];
+        for i in 0..dof {
+            let q0 = knots[i];
+            let b =
+                nalgebra::DVector::from_iterator(h - 1, (1..h).map(|k| knots[k * dof + i] - q0));
+            let mut rhs = nalgebra::DVector::<f64>::zeros(h + 3);
+            let atb = a_int.transpose() * b;
+            for r in 0..h {
+                rhs[r] = 2.0 * atb[r];
+            }
+            rhs[h] = knots[h * dof + i] - q0;
+            let x = lu.solve(&rhs)?;
+            for sgm in 0..h {
+                j[sgm * dof + i] = x[sgm] / h3;
+            }
+        }
+        let start = &knots[..dof];
+        let rest = vec![0.0; dof];
+        let mut t = Trajectory::from_jerk(start, &rest, &rest, j, t_step);
+        // The end is exact up to rounding: snap it.
+        t.q[h * dof..].copy_from_slice(&knots[h * dof..]);
+        t.v[h * dof..].iter_mut().for_each(|x| *x = 0.0);
+        t.a[h * dof..].iter_mut().for_each(|x| *x = 0.0);
+        Some(t)
+    }
+
     /// Number of segments `H`.
     pub fn horizon(&self) -> usize {
         self.j.len() / self.dof.max(1)

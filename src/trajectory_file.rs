@@ -59,7 +59,10 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
         .boxes
         .iter()
         .map(|b| {
-            let (t, q) = (b.pose_link_box.translation.vector, b.pose_link_box.rotation.coords);
+            let (t, q) = (
+                b.pose_link_box.translation.vector,
+                b.pose_link_box.rotation.coords,
+            );
             json!({"role": match b.role { CapsuleRole::Tool => "tool", CapsuleRole::Box => "box" },
                    "size": [2.0 * b.half_extents.x, 2.0 * b.half_extents.y, 2.0 * b.half_extents.z],
                    "pose": [t.x, t.y, t.z, q.x, q.y, q.z, q.w]})

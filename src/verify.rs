@@ -12,8 +12,8 @@ use serde::Serialize;
 
 use crate::scene::{obstacle_name, pick_environment, BoxModel, PickSettings, Scene, SceneImages};
 use crate::sqp::CollisionModel;
-use crate::PlannerSettings;
 use crate::trajectory_file::TrajectoryFile;
+use crate::PlannerSettings;
 use crate::{BompError, LoadedWorkcell};
 
 /// One check of a verification.
@@ -223,6 +223,7 @@ pub fn verify_with_images(
         boxes: &boxes,
         box_model: file.collision.box_model,
         grasped_box: grasped,
+        inflation: file.collision.inflation,
         images,
     };
     checks.extend(collision_checks(
@@ -249,6 +250,12 @@ pub struct CollisionInput<'a> {
     pub box_model: BoxModel,
     /// Index of the grasped box in the scene, when known.
     pub grasped_box: Option<usize>,
+    /// The planner's inflation, m: the model check applies the planner's acceptance rule
+    /// (shapes inflated by this, accepted down to `−inflation`, start contacts found within the
+    /// default activation distance), so the same trajectory passes here iff the planner's own
+    /// dense check accepts it (the move-up depth is not linear in the inflation, so checking the
+    /// uninflated shapes would judge a different model).
+    pub inflation: f64,
     /// The scene's rendered frame, when carving used the instance image.
     pub images: Option<&'a SceneImages>,
 }
@@ -303,21 +310,21 @@ pub fn collision_checks(
         }
     };
     let dt = settings.distance_tolerance;
+    let ps = PlannerSettings::default();
     let model = CollisionModel::new(
         robot,
         &env,
         input.capsules,
         input.boxes,
-        0.0,
-        0.0,
+        input.inflation,
+        ps.activation_distance,
         0.0,
         1,
-        dt,
-        PlannerSettings::default().separation_tolerance,
+        input.inflation + dt,
+        ps.separation_tolerance,
     );
     let model = if input.box_model == BoxModel::Cuboid {
-        let starts = model.find_start_contacts(&q0).map_err(plan_err)?;
-        model.with_start_contacts(starts)
+        model.with_start(&q0).map_err(plan_err)?
     } else {
         model
     };
@@ -325,12 +332,19 @@ pub fn collision_checks(
     let (mut worst_model, mut t_model, mut pair_model) = (f64::INFINITY, t0, String::new());
     for &time in times {
         q_at(time, &mut q);
-        for c in model.config_contacts(&q, 0.0).map_err(plan_err)? {
-            let m = c.contact.distance - model.thresholds(c.shape, c.contact.obstacle).1;
+        for c in model
+            .config_contacts(&q, ps.activation_distance)
+            .map_err(plan_err)?
+        {
+            let m = model.margin_of(c.shape, &c.contact, &c.pose_world_link) + dt;
             if m < worst_model {
                 worst_model = m;
                 t_model = time;
-                pair_model = format!("{} vs cell {}", model.shape_name(c.shape), c.contact.obstacle);
+                pair_model = format!(
+                    "{} vs cell {}",
+                    model.shape_name(c.shape),
+                    c.contact.obstacle
+                );
             }
         }
     }
@@ -365,25 +379,38 @@ pub fn collision_checks(
         }
     };
     let mut buf = Vec::new();
-    exact.contacts(&shapes_at(&pose0), grasped.map(|(i, _)| i), dt, &mut buf);
-    // (query, obstacle) → depth at the start (≤ 0).
+    // Pre-existing contacts: pairs closer than the planner's activation distance at t = 0 (the
+    // box on its support, against a neighbour or a wall). Each may come no closer than it was —
+    // down to min(0, d0) minus the planner's stated separation tolerance — and excuses only
+    // itself; every other pair must not penetrate.
+    let sep = ps.separation_tolerance;
+    exact.contacts(
+        &shapes_at(&pose0),
+        grasped.map(|(i, _)| i),
+        ps.activation_distance,
+        &mut buf,
+    );
     let start: Vec<(usize, ExactObstacle, f64)> = buf
         .iter()
-        .filter(|p| p.distance < 0.0)
         .map(|p| (p.query, p.obstacle, p.distance))
         .collect();
     let allowed = |qi: usize, o: ExactObstacle| {
         start
             .iter()
             .find(|(q, ob, _)| *q == qi && *ob == o)
-            .map_or(0.0, |(_, _, d)| *d)
+            .map_or(0.0, |(_, _, d)| d.min(0.0) - sep)
     };
     let (mut worst_exact, mut t_exact, mut pair_exact) = (f64::INFINITY, t0, String::new());
     let mut min_d = f64::INFINITY;
     for &time in times {
         q_at(time, &mut q);
         let pose = robot.tip_pose(&q)?;
-        exact.contacts(&shapes_at(&pose), grasped.map(|(i, _)| i), dt.max(0.0) + 0.01, &mut buf);
+        exact.contacts(
+            &shapes_at(&pose),
+            grasped.map(|(i, _)| i),
+            dt.max(0.0) + 0.01,
+            &mut buf,
+        );
         for p in &buf {
             min_d = min_d.min(p.distance);
             let m = p.distance - allowed(p.query, p.obstacle) + dt;
@@ -399,13 +426,13 @@ pub fn collision_checks(
         BoxModel::Capsules => "the tool and box capsules",
     };
     let exact_detail = if grasped.is_some() {
-        format!("smallest margin (m) of the tool capsule and the exact grasped cuboid against the other boxes, the walls and the floor, pair by pair (a pair in contact at t = 0 may stay as deep as it started; {} start contact(s)); worst {pair_exact} at t = {t_exact:.3} s; smallest distance {min_d:.4} m", start.len())
+        format!("smallest margin (m) of the tool capsule and the exact grasped cuboid against the other boxes, the walls and the floor, pair by pair (a pair within {} m at t = 0 may come no closer than min(0, its start distance) − {sep} m; {} such pair(s)); worst {pair_exact} at t = {t_exact:.3} s; smallest distance {min_d:.4} m", ps.activation_distance, start.len())
     } else {
         format!("smallest margin (m) of the tool capsule against the boxes and the bin (no grasped box recorded), worst {pair_exact} at t = {t_exact:.3} s")
     };
     let (worst_model, worst_exact) = (worst_model.min(1.0), worst_exact.min(1.0));
     Ok(vec![
-        check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (uninflated) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})")),
+        check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (inflated by {} m, accepted down to −{} m) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})", input.inflation, input.inflation)),
         check("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
     ])
 }

@@ -189,7 +189,7 @@ fn a_longer_iteration_budget_never_gives_a_longer_path() {
                 &f.start,
                 &f.goal,
                 &f.capsules,
-        &[],
+                &[],
                 &settings(&f, seed, iterations),
             )
             .unwrap();
@@ -328,7 +328,7 @@ fn statuses_and_bad_input() {
             &f.start,
             &f.goal,
             &f.capsules,
-        &[],
+            &[],
             &bad
         )));
     }
@@ -375,8 +375,7 @@ fn solves_a_bin_pick_in_the_full_joint_box() {
         0.0,
         0.001,
     );
-    let starts = m.find_start_contacts(&pick.start).unwrap();
-    let m = m.with_start_contacts(starts);
+    let m = m.with_start(&pick.start).unwrap();
     for st in traj.sample(0.001) {
         assert!(m.config_margin(&st.q).unwrap() >= 0.0);
     }

@@ -68,8 +68,7 @@ fn assert_collision_free(
         0.0,
         0.001,
     );
-    let starts = model.find_start_contacts(&pick.start).unwrap();
-    let model = model.with_start_contacts(starts);
+    let model = model.with_start(&pick.start).unwrap();
     let mut worst = f64::INFINITY;
     for s in traj.sample(0.001) {
         worst = worst.min(model.config_margin(&s.q).unwrap());

@@ -122,11 +122,17 @@ fn plan_writes_a_trajectory_for_the_demo_scene() {
     assert_eq!(doc["q"].as_array().unwrap().len(), 17);
     assert_eq!(doc["tip_poses"].as_array().unwrap().len(), 17);
     assert_eq!(doc["robot"]["joint_names"][0], "shoulder_pan_joint");
+    // The grasped box as its cuboid (the default box model); the capsules hold the tool only.
+    assert_eq!(doc["collision"]["box_model"], "cuboid");
     assert!(doc["collision"]["tip_capsules"]
         .as_array()
         .unwrap()
         .iter()
-        .any(|c| c["role"] == "box"));
+        .all(|c| c["role"] == "tool"));
+    let boxes = doc["collision"]["tip_boxes"].as_array().unwrap();
+    assert_eq!(boxes.len(), 1);
+    assert_eq!(boxes[0]["role"], "box");
+    assert_eq!(boxes[0]["pose"].as_array().unwrap().len(), 7);
     let samples = doc["samples"].as_array().unwrap().len();
     let expected = (doc["duration"].as_f64().unwrap() / 0.008).floor() as usize + 1;
     assert!(

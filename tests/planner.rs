@@ -197,8 +197,7 @@ fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
                 0.0,
                 0.001,
             );
-            let starts = model.find_start_contacts(&pick.start).unwrap();
-            let model = model.with_start_contacts(starts);
+            let model = model.with_start(&pick.start).unwrap();
             let d = model.dense_check(&t, 200, 1.0).unwrap().min_margin;
             assert!(
                 d >= 0.0,
@@ -228,7 +227,10 @@ fn every_status_is_reachable() {
                 goal: Vec<f64>,
                 settings: PlannerSettings,
                 robot: bomp_robots::LoadedRobot| {
-        let problem = PlanningProblem::new(&robot, start, goal, caps.clone()).unwrap();
+        let problem = PlanningProblem::new(&robot, start, goal, caps.clone())
+            .unwrap()
+            .with_boxes(pick.boxes.clone())
+            .unwrap();
         Planner::new(robot, pick.env.clone(), clarabel())
             .with_settings(settings)
             .plan(&problem)
@@ -328,19 +330,22 @@ impl CollisionEnv for WallX {
     fn contacts(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
         out.clear();
         let c = match shape {
-            QueryShape::Capsule(c) => self.clearance(c, max_distance).map(|cl| Contact {
-                distance: cl.distance,
-                point: cl.point,
-                env_point: cl.env_point,
-                gradient: cl.direction,
-                move_up: false,
-                obstacle: 0,
-            }),
+            QueryShape::Capsule(c) => self
+                .clearance(c, max_distance)
+                .map(|cl| Contact::plain(cl.distance, cl.point, cl.env_point, cl.direction, 0)),
             QueryShape::Cuboid(b) => {
                 // The slab against the box's extreme corners along x.
                 let cs = b.corners();
-                let lo = cs.iter().copied().min_by(|p, q| p.x.total_cmp(&q.x)).unwrap();
-                let hi = cs.iter().copied().max_by(|p, q| p.x.total_cmp(&q.x)).unwrap();
+                let lo = cs
+                    .iter()
+                    .copied()
+                    .min_by(|p, q| p.x.total_cmp(&q.x))
+                    .unwrap();
+                let hi = cs
+                    .iter()
+                    .copied()
+                    .max_by(|p, q| p.x.total_cmp(&q.x))
+                    .unwrap();
                 let (distance, point, gradient) = if hi.x < self.x0 {
                     (self.x0 - hi.x - b.radius, hi, -nalgebra::Vector3::x())
                 } else if lo.x > self.x1 {
@@ -350,14 +355,8 @@ impl CollisionEnv for WallX {
                 } else {
                     (-(self.x1 - lo.x) - b.radius, lo, nalgebra::Vector3::x())
                 };
-                (distance < max_distance).then_some(Contact {
-                    distance,
-                    point,
-                    env_point: point,
-                    gradient,
-                    move_up: false,
-                    obstacle: 0,
-                })
+                (distance < max_distance)
+                    .then_some(Contact::plain(distance, point, point, gradient, 0))
             }
         };
         out.extend(c);
@@ -373,8 +372,7 @@ fn infeasible_when_a_wall_separates_start_and_goal() {
     let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = pick.problem(&cell.robot)
-    .unwrap();
+    let problem = pick.problem(&cell.robot).unwrap();
     let settings = PlannerSettings {
         max_sqp_iterations: 10,
         max_penalty_increases: 1,
@@ -433,8 +431,7 @@ fn same_result_bit_for_bit_with_one_and_two_threads() {
     let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();
-    let problem = pick.problem(&cell.robot)
-    .unwrap();
+    let problem = pick.problem(&cell.robot).unwrap();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -470,13 +467,18 @@ fn analytic_and_finite_difference_jacobians_agree() {
         0.01,
         0.001,
     );
-    assert_eq!(pick.boxes.len(), 1, "the grasped box is modelled as its cuboid");
+    assert_eq!(
+        pick.boxes.len(),
+        1,
+        "the grasped box is modelled as its cuboid"
+    );
     let strategy = (
         proptest::collection::vec(-0.3f64..0.3, 12),
         proptest::collection::vec(-1.0f64..1.0, 12),
         0.05f64..0.16,
     );
     let compared = std::cell::Cell::new(0);
+    let kinks = std::cell::Cell::new(0);
     runner(64)
         .run(&strategy, |(dq, v, dt)| {
             let q0: Vec<f64> = pick
@@ -503,8 +505,25 @@ fn analytic_and_finite_difference_jacobians_agree() {
             let fd = model
                 .segment_cost(ends, dt, JacobianMode::FiniteDifference, 1e-6)
                 .unwrap();
+            let fd2 = model
+                .segment_cost(ends, dt, JacobianMode::FiniteDifference, 5e-7)
+                .unwrap();
             prop_assert!((an.value - fd.value).abs() < 1e-12);
             let norm = an.grad.iter().map(|x| x * x).sum::<f64>().sqrt();
+            // A sample whose contact switches to or from the move-up rule within the step makes
+            // the segment cost jump: central differences of two step sizes then disagree, and the
+            // configuration is a kink, not a test of the derivative (counted, and bounded below).
+            let fd_gap = fd
+                .grad
+                .iter()
+                .zip(&fd2.grad)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if fd_gap > 1e-3 * norm.max(1e-9) {
+                kinks.set(kinks.get() + 1);
+                return Ok(());
+            }
             if norm > 1e-6 {
                 let diff = an
                     .grad
@@ -513,8 +532,12 @@ fn analytic_and_finite_difference_jacobians_agree() {
                     .map(|(a, b)| (a - b).powi(2))
                     .sum::<f64>()
                     .sqrt();
+                // 1e-3: the cost sums every contact within the activation distance (tens per
+                // sample), and a grazing move-up contact's gradient is capped on purpose
+                // (`MIN_MOVE_UP_NORMAL_Z`), so the analytic gradient is not the exact derivative
+                // there; exact derivatives per contact are tested in environments/tests/cuboid.rs.
                 prop_assert!(
-                    diff / norm < 1e-4,
+                    diff / norm < 1e-3,
                     "relative difference {:.3e} (|grad| {norm:.3e})",
                     diff / norm
                 );
@@ -525,7 +548,13 @@ fn analytic_and_finite_difference_jacobians_agree() {
         .unwrap();
     assert!(
         compared.get() >= 48,
-        "only {} of 64 configurations had an active collision term",
-        compared.get()
+        "only {} of 64 configurations had an active collision term ({} kinks)",
+        compared.get(),
+        kinks.get()
+    );
+    assert!(
+        kinks.get() <= 8,
+        "{} of 64 configurations at a kink",
+        kinks.get()
     );
 }

@@ -52,14 +52,15 @@ use nalgebra::{Point3, Vector3};
 use parry3d_f64::shape::Capsule;
 use serde::{Deserialize, Serialize};
 
+use crate::carve::CarvedCell;
 use crate::env::{capsule_is_finite, Clearance, CollisionEnv};
-use crate::shape::{BoxColumnQuery, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
 use crate::error::{check_finite, EnvError};
 use crate::geometry::{
     closest_points_segment_segment, fallback_normal, move_up_distance, VerticalQuery,
 };
 use crate::heightmap::{HeightMap, DEFAULT_WALL_PADDING_CELLS};
 use crate::scene::Bin;
+use crate::shape::{BoxColumnQuery, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
 
 /// How the radius of a column capsule is chosen from the cell size `dx × dy`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -158,6 +159,8 @@ pub struct CapsuleHeightMapEnv {
     z0: f64,
     carve_mode: CarveMode,
     carved: Vec<(usize, usize)>,
+    carved_mask: Vec<bool>,
+    support_mask: Vec<bool>,
     name: String,
 }
 
@@ -380,6 +383,8 @@ impl CapsuleHeightMapEnv {
             z0,
             carve_mode: settings.carve_mode,
             carved: Vec::new(),
+            carved_mask: vec![false; rows * cols],
+            support_mask: vec![false; rows * cols],
         })
     }
 
@@ -418,6 +423,7 @@ impl CapsuleHeightMapEnv {
             self.by_rows.set_top(r, c, top);
             self.by_cols.set_top(r, c, top);
             self.carved.push((r, c));
+            self.carved_mask[r * self.cols + c] = true;
             out.push((r, c));
         }
         out
@@ -430,7 +436,7 @@ impl CapsuleHeightMapEnv {
     /// keeping the column in the model. Wall cells, cells outside the grid, non-finite heights
     /// and heights above the current top are skipped (carving never raises a column). Returns the
     /// cells lowered, in the given order.
-    pub fn carve_cells(&mut self, cells: &[crate::carve::CarvedCell]) -> Vec<(usize, usize)> {
+    pub fn carve_cells(&mut self, cells: &[CarvedCell]) -> Vec<(usize, usize)> {
         let mut out = Vec::with_capacity(cells.len());
         for cell in cells {
             let (r, c, z) = (cell.row, cell.col, cell.height);
@@ -446,9 +452,11 @@ impl CapsuleHeightMapEnv {
             }
             self.by_rows.set_top(r, c, z);
             self.by_cols.set_top(r, c, z);
-            if !self.carved.contains(&(r, c)) {
+            if !self.carved_mask[r * self.cols + c] {
                 self.carved.push((r, c));
+                self.carved_mask[r * self.cols + c] = true;
             }
+            self.support_mask[r * self.cols + c] = cell.support;
             out.push((r, c));
         }
         out
@@ -466,6 +474,25 @@ impl CapsuleHeightMapEnv {
     pub fn world_bottom_z(&self) -> f64 {
         self.z0
     }
+    /// Whether cell `(r, c)` was carved.
+    #[inline]
+    pub fn is_carved(&self, r: usize, c: usize) -> bool {
+        self.carved_mask
+            .get(r * self.cols + c)
+            .copied()
+            .unwrap_or(false)
+    }
+
+    /// Whether cell `(r, c)` was carved as a pure support of the grasped box (its new top is no
+    /// higher than the box's underside over it; see [`CarvedCell::support`]).
+    #[inline]
+    pub fn is_support(&self, r: usize, c: usize) -> bool {
+        self.support_mask
+            .get(r * self.cols + c)
+            .copied()
+            .unwrap_or(false)
+    }
+
     /// All cells carved so far, in carving order.
     pub fn carved_cells(&self) -> &[(usize, usize)] {
         &self.carved
@@ -800,7 +827,10 @@ impl CapsuleHeightMapEnv {
                     distance_sq: d2,
                 };
                 let cl = self.finish(&best, &a, &b, radius_sum);
-                out.push(contact_of_clearance(&cl, radius_sum));
+                let mut ct = self.contact_of(&cl, &best, &a, &b, radius_sum);
+                ct.support = self.is_support(r, c);
+                ct.wall = self.map.is_wall(r, c);
+                out.push(ct);
             }
         }
     }
@@ -836,19 +866,17 @@ impl CapsuleHeightMapEnv {
         for r in r0..=r1 {
             for c in c0..=c1 {
                 let top = self.top(r, c);
-                if top + reach < q.z_min {
+                // Removed columns are -inf (tested apart: with an infinite reach, -inf + inf is
+                // NaN and would pass the height test, and the kernel panics on z_top = -inf).
+                if top == f64::NEG_INFINITY || top + reach < q.z_min {
                     continue;
                 }
                 let (cx, cy) = self.center(r, c);
                 if let Some(h) = q.column(cx, cy, z_bottom, top, self.radius, max_distance) {
-                    out.push(Contact {
-                        distance: h.distance,
-                        point: h.point,
-                        env_point: h.env_point,
-                        gradient: h.gradient,
-                        move_up: h.move_up,
-                        obstacle: r * self.cols + c,
-                    });
+                    let mut ct = h.contact(r * self.cols + c);
+                    ct.support = self.is_support(r, c);
+                    ct.wall = self.map.is_wall(r, c);
+                    out.push(ct);
                 }
             }
         }
@@ -856,7 +884,12 @@ impl CapsuleHeightMapEnv {
 
     /// [`CollisionEnv::contacts`] by brute force over every cell with the general segment kernel
     /// and the move-up rule (a test oracle for the culling: the same contacts, to rounding).
-    pub fn contacts_brute_force(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+    pub fn contacts_brute_force(
+        &self,
+        shape: &QueryShape,
+        max_distance: f64,
+        out: &mut Vec<Contact>,
+    ) {
         out.clear();
         if !shape.is_valid() || max_distance.is_nan() {
             return;
@@ -888,25 +921,61 @@ impl CapsuleHeightMapEnv {
                                 distance_sq: pair.distance_sq,
                             };
                             let cl = self.finish(&best, &a, &b, radius_sum);
-                            out.push(contact_of_clearance(&cl, radius_sum));
+                            let mut ct = self.contact_of(&cl, &best, &a, &b, radius_sum);
+                            ct.support = self.is_support(r, c);
+                            ct.wall = self.map.is_wall(r, c);
+                            out.push(ct);
                         }
                     }
                     QueryShape::Cuboid(bx) => {
                         let q = BoxColumnQuery::new(bx);
                         if let Some(h) = q.column(cx, cy, self.z0, top, self.radius, max_distance) {
-                            out.push(Contact {
-                                distance: h.distance,
-                                point: h.point,
-                                env_point: h.env_point,
-                                gradient: h.gradient,
-                                move_up: h.move_up,
-                                obstacle: index,
-                            });
+                            let mut ct = h.contact(index);
+                            ct.support = self.is_support(r, c);
+                            ct.wall = self.map.is_wall(r, c);
+                            out.push(ct);
                         }
                     }
                 }
             }
         }
+    }
+}
+
+impl CapsuleHeightMapEnv {
+    /// A capsule clearance as a [`Contact`], with its plain distance (the axis-to-axis distance
+    /// minus the radii, as [`Self::finish`] computes it without the move-up rule).
+    fn contact_of(
+        &self,
+        cl: &Clearance,
+        best: &Best,
+        a: &Point3<f64>,
+        b: &Point3<f64>,
+        radius_sum: f64,
+    ) -> Contact {
+        let mut c = contact_of_clearance(cl, radius_sum);
+        if cl.move_up {
+            let (r, col) = (best.index / self.cols, best.index % self.cols);
+            let (cx, cy) = self.center(r, col);
+            let top = self.top(r, col);
+            let pair = closest_points_segment_segment(
+                a,
+                b,
+                &Point3::new(cx, cy, self.z0),
+                &Point3::new(cx, cy, top),
+            );
+            let diff = pair.p - pair.q;
+            let n = diff.norm();
+            c.plain = best.distance;
+            c.core_overlap = best.distance_sq <= crate::shape::GRAZING * crate::shape::GRAZING;
+            c.plain_point = pair.p;
+            c.plain_gradient = if n > 1e-12 {
+                diff / n
+            } else {
+                fallback_normal(&(b - a), &Vector3::z())
+            };
+        }
+        c
     }
 }
 
@@ -932,6 +1001,12 @@ pub(crate) fn contact_of_clearance(cl: &Clearance, radius_sum: f64) -> Contact {
         env_point: cl.env_point,
         gradient,
         move_up: cl.move_up,
+        plain: cl.distance,
+        plain_gradient: cl.direction,
+        plain_point: cl.point,
+        core_overlap: false,
+        support: false,
+        wall: false,
         obstacle: cl.obstacle,
     }
 }

@@ -14,12 +14,16 @@
 //!   instance ids, the highest target pixel and the highest other pixel of each cell; the cell is
 //!   the target's when the target's is higher than every other by more than `tolerance`.
 //!
-//! A carved cell's new height is the highest of: the target's **underside over the cell** (its
-//! lowest point over the cell's rectangle — whatever the box rests on or leans over there is at
-//! most that high, since boxes do not interpenetrate; at most the box's lowest point, and for a
-//! tilted box much tighter), the floor, and the highest other content seen in the cell (another
-//! box's exact height over it on the pose path, the highest non-target pixel on the instance
-//! path) — never above its old height. Wall cells are never carved.
+//! A carved cell's new height is what else is in the cell, never above its old height: the floor
+//! and the exact highest point of every other box over the cell's rectangle when the boxes are
+//! known (both paths when the scene lists its boxes: the instance image then says *which* cells
+//! are the target's, the poses say what else is in them, hidden parts included), else the highest
+//! non-target pixel of the cell. For a box resting on the floor or on a flat support that is the
+//! box's lowest point. So the box's support stays in the model, and the plan must lift the box
+//! off it before moving sideways. A carved cell no higher than the target's underside over it is
+//! marked a pure **support** ([`CarvedCell::support`]): the box may slide on it, while a cell
+//! where a neighbour reaches up beside the box is an obstacle like any other. Wall cells are never
+//! carved.
 
 use crate::depth::Camera;
 use crate::error::EnvError;
@@ -41,6 +45,10 @@ pub struct CarvedCell {
     pub col: usize,
     /// New column top, absolute z (m).
     pub height: f64,
+    /// Whether the cell is a pure support of the target: its new top is no higher than the
+    /// target's underside over the cell (plus the tolerance), so the box may slide on it. A cell
+    /// where a neighbour reaches up beside the box is not.
+    pub support: bool,
 }
 
 fn check_tolerance(tolerance: f64) -> Result<(), EnvError> {
@@ -62,83 +70,147 @@ pub fn target_cells_from_pose(
     tolerance: f64,
 ) -> Result<Vec<CarvedCell>, EnvError> {
     check_tolerance(tolerance)?;
-    crate::scene::validate_boxes(boxes)?;
-    let Some(tb) = boxes.get(target) else {
-        return Err(EnvError::field(
-            "carve.target",
-            format!("box {target} does not exist (the scene has {})", boxes.len()),
-        ));
-    };
-    let corners: Vec<[nalgebra::Point3<f64>; 8]> = boxes.iter().map(|b| b.corners()).collect();
-    let aabbs: Vec<[f64; 4]> = corners
-        .iter()
-        .map(|cs| {
-            let mut r = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
-            for p in cs {
-                r = [r[0].min(p.x), r[1].max(p.x), r[2].min(p.y), r[3].max(p.y)];
-            }
-            r
-        })
-        .collect();
-    let bottom = corners[target].iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    let (tpose, thalf) = (tb.pose(), tb.half_extents());
-    let spec = map.spec();
-    let floor = map.floor_z();
+    let known = KnownBoxes::new(boxes, target)?;
     let mut out = Vec::new();
-    let ta = aabbs[target];
     for r in 0..map.rows() {
         for c in 0..map.cols() {
             if map.is_wall(r, c) {
                 continue;
             }
-            let ([x0, y0], [x1, y1]) = spec.cell_bounds(r, c);
-            if x1 < ta[0] || x0 > ta[1] || y1 < ta[2] || y0 > ta[3] {
-                continue;
-            }
-            let rect = [x0, x1, y0, y1];
-            let Some(t) = box_max_z_over_rect(&corners[target], &tpose, &thalf, rect) else {
+            let rect = rect_of(map, r, c);
+            let Some(t) = known.target_top(rect) else {
                 continue;
             };
-            let under = box_min_z_over_rect(&corners[target], &tpose, &thalf, rect).unwrap_or(bottom);
             let Some(hc) = map.height(r, c) else { continue };
             if hc > t + tolerance {
                 continue; // something higher tops this cell (a neighbour leaning over it)
             }
-            let mut other = floor;
-            for (i, b) in boxes.iter().enumerate() {
-                let a = aabbs[i];
-                if i == target || x1 < a[0] || x0 > a[1] || y1 < a[2] || y0 > a[3] {
-                    continue;
-                }
-                if let Some(z) = box_max_z_over_rect(&corners[i], &b.pose(), &b.half_extents(), rect) {
-                    other = other.max(z);
-                }
-            }
+            let other = known.others_top(rect);
             if other >= t - tolerance {
                 continue; // a neighbour of (nearly) the same height shares the cell: keep it
             }
-            out.push(CarvedCell {
-                row: r,
-                col: c,
-                height: under.max(other).max(floor).min(hc),
-            });
+            out.push(known.carved(r, c, rect, other, map.floor_z(), hc, tolerance));
         }
     }
     Ok(out)
 }
 
+/// `[x0, x1, y0, y1]` of cell `(r, c)`.
+fn rect_of(map: &HeightMap, r: usize, c: usize) -> [f64; 4] {
+    let ([x0, y0], [x1, y1]) = map.spec().cell_bounds(r, c);
+    [x0, x1, y0, y1]
+}
+
+/// The scene's boxes prepared for per-cell height queries.
+struct KnownBoxes<'a> {
+    boxes: &'a [BoxObject],
+    target: usize,
+    corners: Vec<[nalgebra::Point3<f64>; 8]>,
+    aabbs: Vec<[f64; 4]>,
+}
+
+impl<'a> KnownBoxes<'a> {
+    fn new(boxes: &'a [BoxObject], target: usize) -> Result<Self, EnvError> {
+        crate::scene::validate_boxes(boxes)?;
+        if target >= boxes.len() {
+            return Err(EnvError::field(
+                "carve.target",
+                format!(
+                    "box {target} does not exist (the scene has {})",
+                    boxes.len()
+                ),
+            ));
+        }
+        let corners: Vec<[nalgebra::Point3<f64>; 8]> = boxes.iter().map(|b| b.corners()).collect();
+        let aabbs = corners
+            .iter()
+            .map(|cs| {
+                let mut r = [
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                ];
+                for p in cs {
+                    r = [r[0].min(p.x), r[1].max(p.x), r[2].min(p.y), r[3].max(p.y)];
+                }
+                r
+            })
+            .collect();
+        Ok(KnownBoxes {
+            boxes,
+            target,
+            corners,
+            aabbs,
+        })
+    }
+
+    fn reaches(&self, i: usize, rect: [f64; 4]) -> bool {
+        let a = self.aabbs[i];
+        !(rect[1] < a[0] || rect[0] > a[1] || rect[3] < a[2] || rect[2] > a[3])
+    }
+
+    fn top(&self, i: usize, rect: [f64; 4]) -> Option<f64> {
+        let b = &self.boxes[i];
+        self.reaches(i, rect)
+            .then(|| box_max_z_over_rect(&self.corners[i], &b.pose(), &b.half_extents(), rect))
+            .flatten()
+    }
+
+    fn target_top(&self, rect: [f64; 4]) -> Option<f64> {
+        self.top(self.target, rect)
+    }
+
+    /// The highest point of any other box over the rectangle (`-∞` when none reaches over it).
+    fn others_top(&self, rect: [f64; 4]) -> f64 {
+        (0..self.boxes.len())
+            .filter(|&i| i != self.target)
+            .filter_map(|i| self.top(i, rect))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn carved(
+        &self,
+        r: usize,
+        c: usize,
+        rect: [f64; 4],
+        other: f64,
+        floor: f64,
+        old: f64,
+        tolerance: f64,
+    ) -> CarvedCell {
+        let b = &self.boxes[self.target];
+        let height = other.max(floor).min(old);
+        let under = box_min_z_over_rect(
+            &self.corners[self.target],
+            &b.pose(),
+            &b.half_extents(),
+            rect,
+        )
+        .unwrap_or(f64::INFINITY);
+        CarvedCell {
+            row: r,
+            col: c,
+            height,
+            support: height <= under + tolerance,
+        }
+    }
+}
+
 /// The cells of `map` whose top surface is the instance `target_id`, from a z-depth image (m,
 /// `0` or non-finite = invalid) and its per-pixel instance ids, both row-major of the camera's
-/// size (see the [module docs](self)). `target` is the target box when its pose and size are
-/// known (from the scene or from perception): carved cells then drop to its underside over the
-/// cell; with `None` they drop to the highest other pixel of the cell or the floor.
+/// size (see the [module docs](self)). `known` is the scene's boxes and the target's index when
+/// the scene lists them: carved heights then come from the other boxes' exact geometry; with
+/// `None` (a camera alone) they drop to the highest other pixel of the cell or the floor, and no
+/// cell is marked a pure support.
 pub fn target_cells_from_instances(
     map: &HeightMap,
     depth: &[f64],
     instances: &[u16],
     camera: &Camera,
     target_id: u16,
-    target: Option<&BoxObject>,
+    known: Option<(&[BoxObject], usize)>,
     tolerance: f64,
 ) -> Result<Vec<CarvedCell>, EnvError> {
     check_tolerance(tolerance)?;
@@ -155,10 +227,10 @@ pub fn target_cells_from_instances(
             ));
         }
     }
-    if let Some(b) = target {
-        crate::scene::validate_boxes(std::slice::from_ref(b))?;
-    }
-    let tgeo = target.map(|b| (b.corners(), b.pose(), b.half_extents()));
+    let known = match known {
+        Some((boxes, target)) => Some(KnownBoxes::new(boxes, target)?),
+        None => None,
+    };
     let (rows, cols) = (map.rows(), map.cols());
     let mut tmax = vec![f64::NEG_INFINITY; rows * cols];
     let mut omax = vec![f64::NEG_INFINITY; rows * cols];
@@ -193,18 +265,20 @@ pub fn target_cells_from_instances(
             if hc > t + tolerance {
                 continue;
             }
-            let low = match &tgeo {
-                Some((cs, pose, half)) => {
-                    let ([x0, y0], [x1, y1]) = map.spec().cell_bounds(r, c);
-                    box_min_z_over_rect(cs, pose, half, [x0, x1, y0, y1])
-                        .unwrap_or_else(|| cs.iter().map(|p| p.z).fold(f64::INFINITY, f64::min))
+            out.push(match &known {
+                // The image says which cells are the target's; the boxes give what else is in
+                // them, hidden parts included.
+                Some(k) => {
+                    let rect = rect_of(map, r, c);
+                    k.carved(r, c, rect, k.others_top(rect), floor, hc, tolerance)
                 }
-                None => f64::NEG_INFINITY,
-            };
-            out.push(CarvedCell {
-                row: r,
-                col: c,
-                height: low.max(o).max(floor).min(hc),
+                // Camera only: what else is visible in the cell; nothing known of the underside.
+                None => CarvedCell {
+                    row: r,
+                    col: c,
+                    height: o.max(floor).min(hc),
+                    support: false,
+                },
             });
         }
     }

@@ -852,7 +852,10 @@ pub fn read_png_ids<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvE
     for v in 0..h {
         if depth16 {
             let row = &buf[v * line..v * line + 2 * w];
-            out.extend(row.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])));
+            out.extend(
+                row.chunks_exact(2)
+                    .map(|b| u16::from_be_bytes([b[0], b[1]])),
+            );
         } else {
             out.extend(buf[v * line..v * line + w].iter().map(|b| u16::from(*b)));
         }

@@ -61,10 +61,11 @@ pub trait CollisionEnv: Send + Sync {
         scratch: &mut Vec<Contact>,
     ) -> Option<Contact> {
         self.contacts(shape, max_distance, scratch);
-        scratch
-            .iter()
-            .copied()
-            .min_by(|a, b| a.distance.total_cmp(&b.distance).then(a.obstacle.cmp(&b.obstacle)))
+        scratch.iter().copied().min_by(|a, b| {
+            a.distance
+                .total_cmp(&b.distance)
+                .then(a.obstacle.cmp(&b.obstacle))
+        })
     }
 
     /// Closest obstacle whose signed distance to `capsule` is `< max_distance` (m); `None` when

@@ -607,8 +607,9 @@ pub(crate) fn box_max_z_over_rect(
     box_extreme_z_over_rect(corners, pose, half, rect, false)
 }
 
-/// Exact minimum z of a box over the closed rectangle (its underside there), or `None` when the
-/// box does not reach over it; the same vertex enumeration as [`box_max_z_over_rect`].
+/// Exact minimum z of a box over the closed rectangle (the lowest point of its underside there),
+/// or `None` when the box does not reach over it; the same vertex enumeration as
+/// [`box_max_z_over_rect`].
 pub(crate) fn box_min_z_over_rect(
     corners: &[Point3<f64>; 8],
     pose: &nalgebra::Isometry3<f64>,

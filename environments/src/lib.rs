@@ -85,11 +85,13 @@ pub mod scene;
 pub mod shape;
 pub mod sim;
 
-pub use carve::{target_cells_from_instances, target_cells_from_pose, CarvedCell, DEFAULT_CARVE_TOLERANCE};
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
+pub use carve::{
+    target_cells_from_instances, target_cells_from_pose, CarvedCell, DEFAULT_CARVE_TOLERANCE,
+};
 pub use depth::{
-    instance_color, read_depth_png_mm, read_png_ids, read_depth_png_mm_file, read_png_u16, render_depth,
-    render_rgbd, write_depth_png_mm, write_depth_png_mm_file, write_instances_png,
+    instance_color, read_depth_png_mm, read_depth_png_mm_file, read_png_ids, read_png_u16,
+    render_depth, render_rgbd, write_depth_png_mm, write_depth_png_mm_file, write_instances_png,
     write_instances_png_file, write_rgb_png_file, Camera, DepthSample, DepthSettings,
     EmptyCellPolicy, InvalidDepthPolicy, RgbdImage,
 };
@@ -104,7 +106,9 @@ pub use mesh::{
     SceneObject, PRIMITIVES_FORMAT,
 };
 pub use scene::{validate_boxes, Bin, BoxObject};
-pub use shape::{BoxColumnQuery, ColumnHit, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
+pub use shape::{
+    BoxColumnQuery, ColumnHit, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z,
+};
 pub use sim::{BinSimulation, BoxType, DropSettings, SimStats, PAPER_BOX_SIZES};
 
 /// Re-export of the parry capsule used as the query type.

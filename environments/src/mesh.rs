@@ -245,13 +245,14 @@ impl MeshSceneEnv {
     /// `query::contact`: exact for cuboid pairs, GJK/EPA otherwise).
     fn object_contact(&self, i: usize, shape: &QueryShape, limit: f64) -> Option<Contact> {
         match shape {
-            QueryShape::Capsule(c) => self.object_clearance(i, c, limit).map(|cl| Contact {
-                distance: cl.distance,
-                point: cl.point,
-                env_point: cl.env_point,
-                gradient: cl.direction,
-                move_up: false,
-                obstacle: cl.obstacle,
+            QueryShape::Capsule(c) => self.object_clearance(i, c, limit).map(|cl| {
+                Contact::plain(
+                    cl.distance,
+                    cl.point,
+                    cl.env_point,
+                    cl.direction,
+                    cl.obstacle,
+                )
             }),
             QueryShape::Cuboid(b) => {
                 let o = self.objects.get(i)?;
@@ -263,25 +264,31 @@ impl MeshSceneEnv {
                 if !(d < limit) {
                     return None;
                 }
-                Some(Contact {
-                    distance: d,
-                    point: c.point1,
-                    env_point: c.point2,
-                    gradient: -c.normal1.into_inner(),
-                    move_up: false,
-                    obstacle: i,
-                })
+                Some(Contact::plain(
+                    d,
+                    c.point1,
+                    c.point2,
+                    -c.normal1.into_inner(),
+                    i,
+                ))
             }
         }
     }
 
     /// [`CollisionEnv::contacts`] against every object without the BVH (a test oracle).
-    pub fn contacts_brute_force(&self, shape: &QueryShape, max_distance: f64, out: &mut Vec<Contact>) {
+    pub fn contacts_brute_force(
+        &self,
+        shape: &QueryShape,
+        max_distance: f64,
+        out: &mut Vec<Contact>,
+    ) {
         out.clear();
         if !shape.is_valid() || max_distance.is_nan() {
             return;
         }
-        out.extend((0..self.objects.len()).filter_map(|i| self.object_contact(i, shape, max_distance)));
+        out.extend(
+            (0..self.objects.len()).filter_map(|i| self.object_contact(i, shape, max_distance)),
+        );
     }
 }
 

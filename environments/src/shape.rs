@@ -35,6 +35,10 @@ use crate::error::EnvError;
 /// true gradient is unbounded; the floor caps its length at 1 / 0.1 = 10).
 pub const MIN_MOVE_UP_NORMAL_Z: f64 = 0.1;
 
+/// Below this core-to-axis distance (m) a column counts as meeting the box's core
+/// ([`Contact::core_overlap`]): a grazing contact's plain distance is not a stable measure.
+pub const GRAZING: f64 = 1e-6;
+
 /// An oriented cuboid, optionally rounded: the set of points within `radius` of the box
 /// `pose · [−h, h]` (`h = half_extents`). World frame, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -139,6 +143,27 @@ pub struct Contact {
     pub gradient: Vector3<f64>,
     /// True when the paper's move-up rule replaced the plain distance.
     pub move_up: bool,
+    /// The plain (Euclidean) signed distance, m: as `distance` without the move-up rule; when
+    /// the query's core overlaps the obstacle's core (a column axis through the box), minus the
+    /// smallest translation that separates them, minus the radii. Start
+    /// contacts keep both from decreasing, so a box that starts against a wall cannot slide into
+    /// it while it lifts.
+    pub plain: f64,
+    /// `∂plain / ∂(velocity of the material point at plain_point)` (as `gradient`).
+    pub plain_gradient: Vector3<f64>,
+    /// Witness of `plain` (a material point of the query), world frame.
+    pub plain_point: Point3<f64>,
+    /// Whether the query's core meets (or grazes, within [`GRAZING`]) the obstacle's core (for a
+    /// height map: the column's axis passes through the box); `plain` is then minus the
+    /// penetration depth of the axis segment into the core (separating-axis theorem), minus the
+    /// radii.
+    pub core_overlap: bool,
+    /// Whether the obstacle is a pure support of the grasped box (a carved height-map cell no
+    /// higher than the box's underside over it): the box may slide on it, so a start contact with
+    /// it keeps only its move-up depth from growing, not its plain distance.
+    pub support: bool,
+    /// Whether the obstacle is part of the bin's walls (a padded wall cell of a height map).
+    pub wall: bool,
     /// The obstacle's identity: the cell index `r * cols + c` for height maps (padded grid), the
     /// object index for scenes. Stable for a given environment, so contacts can be paired over
     /// time (start contacts).
@@ -146,6 +171,31 @@ pub struct Contact {
 }
 
 impl Contact {
+    /// A contact whose distance is a plain signed distance (no move-up rule): `plain` equals
+    /// `distance`. For environments written outside this crate.
+    pub fn plain(
+        distance: f64,
+        point: Point3<f64>,
+        env_point: Point3<f64>,
+        gradient: Vector3<f64>,
+        obstacle: usize,
+    ) -> Self {
+        Contact {
+            distance,
+            point,
+            env_point,
+            gradient,
+            move_up: false,
+            plain: distance,
+            plain_gradient: gradient,
+            plain_point: point,
+            core_overlap: false,
+            support: false,
+            wall: false,
+            obstacle,
+        }
+    }
+
     /// The derivative of `distance` with respect to a rigid twist of the query shape,
     /// `(∂d/∂τ, ∂d/∂ω)` with the rotation taken about the world origin.
     pub fn twist_gradient(&self) -> (Vector3<f64>, Vector3<f64>) {
@@ -193,6 +243,34 @@ pub struct ColumnHit {
     pub gradient: Vector3<f64>,
     /// Whether the move-up rule applied.
     pub move_up: bool,
+    /// See [`Contact::plain`].
+    pub plain: f64,
+    /// See [`Contact::plain_gradient`].
+    pub plain_gradient: Vector3<f64>,
+    /// See [`Contact::plain_point`].
+    pub plain_point: Point3<f64>,
+    /// See [`Contact::core_overlap`].
+    pub core_overlap: bool,
+}
+
+impl ColumnHit {
+    /// The hit as a [`Contact`] with obstacle `obstacle`.
+    pub fn contact(&self, obstacle: usize) -> Contact {
+        Contact {
+            distance: self.distance,
+            point: self.point,
+            env_point: self.env_point,
+            gradient: self.gradient,
+            move_up: self.move_up,
+            plain: self.plain,
+            plain_gradient: self.plain_gradient,
+            plain_point: self.plain_point,
+            core_overlap: self.core_overlap,
+            support: false,
+            wall: false,
+            obstacle,
+        }
+    }
 }
 
 /// Quadratic `a z² + b z + c` of `g` on the piece containing `z`.
@@ -306,7 +384,14 @@ impl BoxColumnQuery {
 
     /// The smallest `z` with `g(z) ≤ r2`, given that `g(z_star) ≤ r2`.
     #[inline]
-    fn lowest_within(&self, p0: &Vector3<f64>, bp: &[f64; 6], n: usize, r2: f64, z_star: f64) -> f64 {
+    fn lowest_within(
+        &self,
+        p0: &Vector3<f64>,
+        bp: &[f64; 6],
+        n: usize,
+        r2: f64,
+        z_star: f64,
+    ) -> f64 {
         for k in 0..=n {
             let (lo, hi, rep) = Self::piece_bounds(bp, n, k);
             if lo > z_star {
@@ -337,6 +422,49 @@ impl BoxColumnQuery {
         z_star
     }
 
+    /// Penetration depth of the axis segment `(cx, cy, z ∈ [z0, z1])` into the core box (the
+    /// smallest translation of the box that separates them), by the separating-axis theorem over
+    /// the six candidate axes (the box's three face normals and the segment direction crossed
+    /// with each): exact for a box and a segment. Returns `(depth, direction to move the box,
+    /// world point of the segment's deepest end)`.
+    fn axis_penetration(
+        &self,
+        p0: &Vector3<f64>,
+        z0: f64,
+        z1: f64,
+    ) -> (f64, Vector3<f64>, Point3<f64>) {
+        let a = p0 + self.u * z0;
+        let b = p0 + self.u * z1;
+        let mut best = (f64::INFINITY, Vector3::z(), Point3::origin());
+        let m = self.rt.transpose();
+        let mut test = |n: Vector3<f64>| {
+            let rb = self.h.x * n.x.abs() + self.h.y * n.y.abs() + self.h.z * n.z.abs();
+            let (sa, sb) = (a.dot(&n), b.dot(&n));
+            let (smin, smax) = (sa.min(sb), sa.max(sb));
+            // Move the box along −n by rb − smin, or along +n by smax + rb.
+            let (d1, d2) = (rb - smin, smax + rb);
+            let (depth, dir, deep) = if d1 <= d2 {
+                (d1, -n, if sa <= sb { a } else { b })
+            } else {
+                (d2, n, if sa >= sb { a } else { b })
+            };
+            if depth < best.0 {
+                best = (depth, m * dir, Point3::from(m * deep + self.o));
+            }
+        };
+        for i in 0..3 {
+            let mut e = Vector3::zeros();
+            e[i] = 1.0;
+            test(e);
+            let c = self.u.cross(&e);
+            let l = c.norm();
+            if l > 1e-9 {
+                test(c / l);
+            }
+        }
+        best
+    }
+
     /// Box-frame origin of the vertical line through `(cx, cy)`.
     #[inline]
     fn line_origin(&self, cx: f64, cy: f64) -> Vector3<f64> {
@@ -359,10 +487,10 @@ impl BoxColumnQuery {
     /// radius `rc`; `None` when the plain distance is `≥ max_distance`.
     ///
     /// With `R = rc + radius`: when the core box comes within `rc` of the axis (it enters the
-    /// column capsule) the result is `−δ`, `δ = max(0, z_top − m)` and `m` the lowest point of the
-    /// rounded box (radius `R`) on the column's vertical line — the smallest upward shift after
-    /// which the query clears the column's top cap; otherwise the plain distance
-    /// `dist(core, axis) − R`. Both are closed forms of the piecewise quadratic `g`.
+    /// column capsule; the paper's move-up rule) the result is `−δ`, `δ = max(0, z_top − m)` and
+    /// `m` the lowest point of the rounded box (radius `R`) on the column's vertical line — the
+    /// smallest upward shift after which the query clears the column; otherwise the plain
+    /// distance `dist(core, axis) − R`. Both are closed forms of the piecewise quadratic `g`.
     pub fn column(
         &self,
         cx: f64,
@@ -372,6 +500,10 @@ impl BoxColumnQuery {
         rc: f64,
         max_distance: f64,
     ) -> Option<ColumnHit> {
+        // A column of negative length, a removed (−∞) column or NaN input has no contact.
+        if !(z_top >= z_bottom) || !(cx.is_finite() && cy.is_finite() && z_top.is_finite()) {
+            return None;
+        }
         let big_r = rc + self.radius;
         let p0 = self.line_origin(cx, cy);
         let mut bp = [0.0; 6];
@@ -384,6 +516,20 @@ impl BoxColumnQuery {
         if plain >= max_distance {
             return None;
         }
+        let pl_c = p0 + self.u * z_c;
+        let b_c = self.closest_on_box(&pl_c);
+        let e_c = Point3::new(cx, cy, z_c);
+        let diff = b_c - e_c;
+        let dn = diff.norm();
+        let (plain_signed, plain_gradient, plain_point) = if d_axis > 0.0 && dn > 1e-12 {
+            (plain, diff / dn, b_c)
+        } else {
+            // The witness is where the axis runs through the box (a material point of the box
+            // there), not the segment's far end: the column reaches 1 m below the floor, and a
+            // witness that far away would make the rotation part of the derivative meaningless.
+            let (depth, dir, _deep) = self.axis_penetration(&p0, z_bottom, z_top);
+            (-depth - big_r, dir, e_c)
+        };
         if d_axis <= rc {
             // Move-up: the lowest point of the rounded box on the line.
             let m = self.lowest_within(&p0, &bp, n, big_r * big_r, z_star);
@@ -400,24 +546,22 @@ impl BoxColumnQuery {
                 env_point: Point3::new(cx, cy, z_top),
                 gradient,
                 move_up: true,
+                plain: plain_signed,
+                plain_gradient,
+                plain_point,
+                core_overlap: d_axis <= GRAZING,
             });
         }
-        let pl = p0 + self.u * z_c;
-        let b = self.closest_on_box(&pl);
-        let e = Point3::new(cx, cy, z_c);
-        let diff = b - e;
-        let len = diff.norm();
-        let gradient = if len > 0.0 {
-            diff / len
-        } else {
-            Vector3::z()
-        };
         Some(ColumnHit {
             distance: plain,
-            point: b,
-            env_point: e,
-            gradient,
+            point: b_c,
+            env_point: e_c,
+            gradient: plain_gradient,
             move_up: false,
+            plain,
+            plain_gradient,
+            plain_point: b_c,
+            core_overlap: false,
         })
     }
 }
@@ -438,7 +582,12 @@ mod tests {
 
     #[test]
     fn flat_box_over_a_column_lifts_by_its_depth() {
-        let b = bx(UnitQuaternion::identity(), [0.0, 0.0, 0.0], [0.1, 0.05, 0.02], 0.0);
+        let b = bx(
+            UnitQuaternion::identity(),
+            [0.0, 0.0, 0.0],
+            [0.1, 0.05, 0.02],
+            0.0,
+        );
         let q = BoxColumnQuery::new(&b);
         // Column top 1 cm above the box bottom, axis under the box: lift = 1 cm + rc.
         let hit = q.column(0.02, 0.01, -1.0, -0.01, 0.015, 0.1).unwrap();
@@ -455,9 +604,15 @@ mod tests {
 
     #[test]
     fn validation() {
-        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(f64::NAN, 0.1, 0.1), 0.0).is_err());
-        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(-0.1, 0.1, 0.1), 0.0).is_err());
-        assert!(OrientedBox::new(Isometry3::identity(), Vector3::new(0.1, 0.1, 0.1), -1.0).is_err());
+        assert!(
+            OrientedBox::new(Isometry3::identity(), Vector3::new(f64::NAN, 0.1, 0.1), 0.0).is_err()
+        );
+        assert!(
+            OrientedBox::new(Isometry3::identity(), Vector3::new(-0.1, 0.1, 0.1), 0.0).is_err()
+        );
+        assert!(
+            OrientedBox::new(Isometry3::identity(), Vector3::new(0.1, 0.1, 0.1), -1.0).is_err()
+        );
         assert!(OrientedBox::new(Isometry3::identity(), Vector3::zeros(), 0.0).is_ok());
     }
 }

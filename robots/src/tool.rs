@@ -307,7 +307,10 @@ impl AttachedBox {
         }
         if !(self.radius.is_finite() && self.radius >= 0.0) {
             return Err(RobotError::Config {
-                message: format!("attached box radius {} must be finite and >= 0 (m)", self.radius),
+                message: format!(
+                    "attached box radius {} must be finite and >= 0 (m)",
+                    self.radius
+                ),
             });
         }
         Ok(())

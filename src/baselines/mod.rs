@@ -311,6 +311,9 @@ pub struct CollisionSettings {
     /// Pairs in contact at the start may only separate (default: true, the planner's rule; false
     /// for the paper's capsule model, where any penetration at the start fails).
     pub start_contacts: bool,
+    /// A grasped box penetrating the model deeper than this at the start is a start in
+    /// collision, m (default: 0.05, the planner's `max_start_penetration`).
+    pub max_start_penetration: f64,
 }
 
 impl Default for CollisionSettings {
@@ -321,6 +324,7 @@ impl Default for CollisionSettings {
             report_horizon: 0.02,
             separation_tolerance: 0.001,
             start_contacts: true,
+            max_start_penetration: 0.05,
         }
     }
 }
@@ -567,8 +571,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
             settings.separation_tolerance,
         );
         if let (Some(q0), true) = (start, settings.start_contacts) {
-            let starts = model.find_start_contacts(q0)?;
-            model = model.with_start_contacts(starts);
+            model = model.with_start(q0)?;
         }
         Ok(Self {
             model,
@@ -576,9 +579,30 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
         })
     }
 
-    /// Smallest inflated signed distance at `q`, looking `horizon` m far.
+    /// Smallest inflated signed distance at `q` to everything the robot did not start touching,
+    /// looking `horizon` m far.
     pub(crate) fn distance(&self, q: &[f64], horizon: f64) -> Result<f64, BaselineError> {
+        Ok(self.model.config_clearance(q, horizon)?)
+    }
+
+    /// Smallest inflated signed distance at `q` to anything, start contacts included (for the
+    /// start/goal statuses), looking `horizon` m far.
+    pub(crate) fn raw_distance(&self, q: &[f64], horizon: f64) -> Result<f64, BaselineError> {
         Ok(self.model.config_distance(q, horizon)?)
+    }
+
+    /// Whether the start is accepted: every pair by the planner's rule, and no grasped box
+    /// penetrating deeper than `max_start_penetration` (an inconsistent scene).
+    pub(crate) fn start_free(
+        &self,
+        q: &[f64],
+        max_start_penetration: f64,
+    ) -> Result<bool, BaselineError> {
+        Ok(self.is_free(q)?
+            && self
+                .model
+                .box_start_penetration(q, max_start_penetration)?
+                .is_none())
     }
 
     /// Smallest acceptance margin at `q` (m; `≥ 0`: accepted).

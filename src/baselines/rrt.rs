@@ -282,7 +282,14 @@ where
         ));
     }
 
-    let checker = Checker::new(robot, env, capsules, boxes, &settings.collision, Some(start))?;
+    let checker = Checker::new(
+        robot,
+        env,
+        capsules,
+        boxes,
+        &settings.collision,
+        Some(start),
+    )?;
     let mut details = RrtDetails {
         seed: settings.seed,
         ..RrtDetails::default()
@@ -299,9 +306,9 @@ where
         max_deviation_used: None,
         details: BaselineDetails::Rrt(RrtDetails::default()),
     };
-    let d_start = checker.distance(start, checker.report_horizon)?;
-    let d_goal = checker.distance(goal, checker.report_horizon)?;
-    let early = if !checker.is_free(start)? {
+    let d_start = checker.raw_distance(start, checker.report_horizon)?;
+    let d_goal = checker.raw_distance(goal, checker.report_horizon)?;
+    let early = if !checker.start_free(start, settings.collision.max_start_penetration)? {
         Some(BaselineStatus::StartInCollision { clearance: d_start })
     } else if !checker.is_free(goal)? {
         Some(BaselineStatus::GoalInCollision { clearance: d_goal })

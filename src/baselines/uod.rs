@@ -484,8 +484,11 @@ where
 
     let d_start = ctx
         .checker
-        .distance(&pick.start, ctx.checker.report_horizon)?;
-    if !ctx.checker.is_free(&pick.start)? {
+        .raw_distance(&pick.start, ctx.checker.report_horizon)?;
+    if !ctx
+        .checker
+        .start_free(&pick.start, settings.collision.max_start_penetration)?
+    {
         return fail(
             result,
             details,
@@ -494,7 +497,7 @@ where
     }
     let d_goal = ctx
         .checker
-        .distance(&pick.goal, ctx.checker.report_horizon)?;
+        .raw_distance(&pick.goal, ctx.checker.report_horizon)?;
     if !ctx.checker.is_free(&pick.goal)? {
         return fail(
             result,

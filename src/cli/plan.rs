@@ -140,9 +140,11 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         box_model,
         ..PickSettings::default()
     };
-    let pick = prepare_pick_with_images(&scene, &cell, &pick_settings, images.as_ref())?
-        .map_err(|f| BompError::NoPick {
-            message: f.to_string(),
+    let pick =
+        prepare_pick_with_images(&scene, &cell, &pick_settings, images.as_ref())?.map_err(|f| {
+            BompError::NoPick {
+                message: f.to_string(),
+            }
         })?;
     let problem = pick
         .problem(&cell.robot)
@@ -182,7 +184,11 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             "box model  {} ({} cells carved{})",
             box_model.as_str(),
             pick.carved.len(),
-            if images.is_some() { ", from the instance image" } else { "" }
+            if images.is_some() {
+                ", from the instance image"
+            } else {
+                ""
+            }
         ),
     )?;
     if let Some(t) = &report.trajectory {

@@ -40,8 +40,10 @@ pub(super) fn run(args: VerifyArgs, out: &mut dyn std::io::Write) -> Result<(), 
         samples_per_segment: args.samples.max(1),
         ..VerifySettings::default()
     };
-    let images = crate::scene::SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
-    let report = crate::verify::verify_with_images(&scene, &file, &cell, &settings, images.as_ref())?;
+    let images =
+        crate::scene::SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
+    let report =
+        crate::verify::verify_with_images(&scene, &file, &cell, &settings, images.as_ref())?;
     let io = |source| BompError::Io {
         action: "write",
         path: "<stdout>".into(),

@@ -32,7 +32,12 @@
 //! obstacle) pair closer than the activation distance at `q0` is a [`StartContact`] with its
 //! start distance `d0`; along the motion such a pair may not come closer than
 //! `d0 − separation_tolerance`: its cost threshold is `min(δ, d0 − tol)` and it is accepted while
-//! `d ≥ min(−acceptance, d0 − tol)`. Every other pair keeps `δ` and `−acceptance`. A pair is
+//! `d ≥ min(−acceptance, d0 − tol)`; and its **plain** (Euclidean, no move-up) signed distance
+//! may not drop below its start value minus the same tolerance either — under the move-up rule a
+//! box that starts against a wall could otherwise slide into it while it lifts (the lift lowers
+//! the move-up depth faster than the slide raises it). A pure support of the box (a carved cell
+//! no higher than its underside) keeps only the move-up floor: the box may slide on what it rests
+//! on. Every other pair keeps `δ` and `−acceptance`. A pair is
 //! identified by the shape's index (capsules first, then boxes) and the environment's obstacle
 //! index; the rule holds over the whole motion (a pair that has cleared may come back no closer
 //! than it started — in a bin the motion never returns there).
@@ -100,6 +105,36 @@ pub struct StartContact {
     pub obstacle: usize,
     /// Inflated signed distance at the start, m.
     pub distance: f64,
+    /// Inflated plain (Euclidean, no move-up) signed distance at the start, m; `None` for a pure
+    /// support of the box ([`Contact::support`]), where only the move-up depth is kept from
+    /// growing (the box may slide on what it rests on).
+    pub plain: Option<f64>,
+    /// Whether the obstacle is a neighbour of a box shape (not a pure support, not a wall): while
+    /// such a pair is still in contact, the box lifts straight up (see
+    /// [`CollisionModel::with_start`]).
+    pub neighbour: bool,
+    /// Whether the move-up rule applied at the start. A pair keeps the measure it started with:
+    /// one that started beside its obstacle (plain distance) is judged by its plain distance
+    /// only, even when a small motion switches it to the move-up rule (a box beside a neighbour
+    /// of the same height, lifted by a hair, is "above" it).
+    pub move_up: bool,
+}
+
+/// How one (shape, obstacle) pair is judged (see [`CollisionModel::rule`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairRule {
+    /// The cost is `w · max(0, cost − distance)`, m.
+    pub cost: f64,
+    /// Accepted while `distance ≥ accept`, m.
+    pub accept: f64,
+    /// For a start contact: also accepted only while `plain ≥ plain_floor` (and the cost has the
+    /// term `w · max(0, plain_floor − plain)`), m.
+    pub plain_floor: Option<f64>,
+    /// For a start contact with a neighbour of a box shape: see [`StartContact::neighbour`].
+    pub neighbour: bool,
+    /// False for a start contact that began beside its obstacle: its `distance` is not judged
+    /// (only its plain distance), see [`StartContact::move_up`].
+    pub judge_distance: bool,
 }
 
 /// One contact of one of the robot's shapes.
@@ -109,6 +144,8 @@ pub struct ShapeContact {
     pub shape: usize,
     /// The contact (inflated distance).
     pub contact: Contact,
+    /// World pose of the shape's link at the configuration.
+    pub pose_world_link: Isometry3<f64>,
 }
 
 /// Result of a dense check of a trajectory in the collision model.
@@ -147,6 +184,11 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     pub separation_tolerance: f64,
     /// Start contacts, sorted by `(shape, obstacle)` (see [`CollisionModel::with_start_contacts`]).
     pub start_contacts: Vec<StartContact>,
+    /// Sideways tolerance of the lift points, m (`0` turns the straight-up lift off).
+    pub lift_tolerance: f64,
+    /// Lift points `(shape, point in the link frame, world position at the start)`: the corners
+    /// of every box shape that starts touching a neighbour (see [`CollisionModel::with_start`]).
+    pub lift_points: Vec<(usize, Point3<f64>, Point3<f64>)>,
 }
 
 /// The translational point Jacobian of one link as an affine map of the point:
@@ -223,7 +265,60 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             acceptance,
             separation_tolerance,
             start_contacts: Vec::new(),
+            lift_tolerance: 0.0,
+            lift_points: Vec::new(),
         }
+    }
+
+    /// The model with the start contacts at `q0` ([`CollisionModel::find_start_contacts`]) and,
+    /// for every box shape that starts touching a neighbour (not a pure support, not a wall), its
+    /// eight corners as **lift points**: while any such neighbour pair is still in contact, no
+    /// corner may move sideways by more than the separation tolerance — the box lifts straight up
+    /// out of its pocket before it moves (a box pressed against a neighbour is only certain to
+    /// separate from it by moving up; the height map is too coarse to tell a sideways motion that
+    /// grazes the neighbour from one that does not).
+    pub fn with_start(mut self, q0: &[f64]) -> Result<Self, PlanError> {
+        self.start_at(q0)?;
+        Ok(self)
+    }
+
+    /// [`CollisionModel::with_start`] in place.
+    pub fn start_at(&mut self, q0: &[f64]) -> Result<(), PlanError> {
+        let starts = self.find_start_contacts(q0)?;
+        let mut shapes = Vec::new();
+        self.world_shapes(q0, &mut shapes)?;
+        let mut lift = Vec::new();
+        for (k, b) in self.boxes.iter().enumerate() {
+            let si = self.capsules.len() + k;
+            if self.lift_tolerance <= 0.0 || !starts.iter().any(|c| c.shape == si && c.neighbour) {
+                continue;
+            }
+            let pose = shapes[si].2;
+            let ob = OrientedBox {
+                pose: b.pose_link_box,
+                half_extents: b.half_extents,
+                radius: 0.0,
+            };
+            for local in ob.corners() {
+                lift.push((si, local, pose * local));
+            }
+        }
+        self.set_start_contacts(starts);
+        self.lift_points = lift;
+        Ok(())
+    }
+
+    /// The lift-point margin of shape `si` at its link pose (m; `≥ 0`: no corner moved sideways
+    /// by more than the separation tolerance).
+    fn lift_margin(&self, si: usize, pose_link: &Isometry3<f64>) -> f64 {
+        self.lift_points
+            .iter()
+            .filter(|(s, _, _)| *s == si)
+            .map(|(_, local, start)| {
+                let d = pose_link * local - start;
+                self.lift_tolerance - d.x.abs().max(d.y.abs())
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Replaces the start contacts (sorted here).
@@ -279,7 +374,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     }
 
     /// World-frame, inflated shapes at `q` (capsules, then boxes) with the link each is on.
-    fn world_shapes(&self, q: &[f64], out: &mut Vec<(QueryShape, usize)>) -> Result<(), PlanError> {
+    fn world_shapes(
+        &self,
+        q: &[f64],
+        out: &mut Vec<(QueryShape, usize, Isometry3<f64>)>,
+    ) -> Result<(), PlanError> {
         out.clear();
         let tip = self.robot.tip_link();
         let all_tip = (0..self.num_shapes()).all(|i| self.link_of(i) == tip);
@@ -307,7 +406,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         for (i, c) in self.capsules.iter().enumerate() {
             let link = self.link_of(i);
             let pose = pose_of(link)?;
-            out.push((QueryShape::Capsule(c.to_world(&pose, self.inflation)), link));
+            out.push((
+                QueryShape::Capsule(c.to_world(&pose, self.inflation)),
+                link,
+                pose,
+            ));
         }
         for (k, b) in self.boxes.iter().enumerate() {
             let link = self.link_of(self.capsules.len() + k);
@@ -319,6 +422,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     radius: b.radius + self.inflation,
                 }),
                 link,
+                pose,
             ));
         }
         Ok(())
@@ -327,16 +431,57 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     /// `(cost threshold, accepted threshold)` of the pair (shape, obstacle), m.
     #[inline]
     pub fn thresholds(&self, shape: usize, obstacle: usize) -> (f64, f64) {
+        let r = self.rule(shape, obstacle);
+        (r.cost, r.accept)
+    }
+
+    /// The rule of the pair (shape, obstacle): thresholds of `distance`, and for a start contact
+    /// the floor of its plain distance.
+    #[inline]
+    pub fn rule(&self, shape: usize, obstacle: usize) -> PairRule {
         match self
             .start_contacts
             .binary_search_by_key(&(shape, obstacle), |c| (c.shape, c.obstacle))
         {
             Ok(k) => {
-                let floor = self.start_contacts[k].distance - self.separation_tolerance;
-                (self.activation.min(floor), (-self.acceptance).min(floor))
+                let s = &self.start_contacts[k];
+                let floor = s.distance - self.separation_tolerance;
+                PairRule {
+                    cost: self.activation.min(floor),
+                    accept: (-self.acceptance).min(floor),
+                    plain_floor: s
+                        .plain
+                        .map(|p| (-self.acceptance).min(p - self.separation_tolerance)),
+                    neighbour: s.neighbour,
+                    judge_distance: s.move_up || s.plain.is_none(),
+                }
             }
-            Err(_) => (self.activation, -self.acceptance),
+            Err(_) => PairRule {
+                cost: self.activation,
+                accept: -self.acceptance,
+                plain_floor: None,
+                neighbour: false,
+                judge_distance: true,
+            },
         }
+    }
+
+    /// The acceptance margin of one contact (m; `≥ 0`: accepted), its link at `pose_world_link`.
+    #[inline]
+    pub fn margin_of(&self, shape: usize, c: &Contact, pose_world_link: &Isometry3<f64>) -> f64 {
+        let r = self.rule(shape, c.obstacle);
+        let mut m = if r.judge_distance {
+            c.distance - r.accept
+        } else {
+            f64::INFINITY
+        };
+        if let Some(f) = r.plain_floor {
+            m = m.min(c.plain - f);
+        }
+        if r.neighbour && !self.lift_points.is_empty() {
+            m = m.min(self.lift_margin(shape, pose_world_link));
+        }
+        m
     }
 
     /// Whether (shape, obstacle) is a start contact.
@@ -347,16 +492,21 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     }
 
     /// Every contact of every shape at `q` closer than `max_distance` (inflated distances).
-    pub fn config_contacts(&self, q: &[f64], max_distance: f64) -> Result<Vec<ShapeContact>, PlanError> {
+    pub fn config_contacts(
+        &self,
+        q: &[f64],
+        max_distance: f64,
+    ) -> Result<Vec<ShapeContact>, PlanError> {
         let mut shapes = Vec::with_capacity(self.num_shapes());
         self.world_shapes(q, &mut shapes)?;
         let mut buf = Vec::new();
         let mut out = Vec::new();
-        for (i, (s, _)) in shapes.iter().enumerate() {
+        for (i, (s, _, _)) in shapes.iter().enumerate() {
             self.env.contacts(s, max_distance, &mut buf);
             out.extend(buf.iter().map(|c| ShapeContact {
                 shape: i,
                 contact: *c,
+                pose_world_link: shapes[i].2,
             }));
         }
         Ok(out)
@@ -372,6 +522,32 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             .fold(horizon, f64::min))
     }
 
+    /// Smallest inflated signed distance at `q` of the pairs that are not start contacts (m),
+    /// looking `horizon` m far: the clearance to everything the robot did not start touching.
+    pub fn config_clearance(&self, q: &[f64], horizon: f64) -> Result<f64, PlanError> {
+        Ok(self
+            .config_contacts(q, horizon)?
+            .iter()
+            .filter(|c| !self.is_start_contact(c.shape, c.contact.obstacle))
+            .map(|c| c.contact.distance)
+            .fold(horizon, f64::min))
+    }
+
+    /// The deepest plain penetration (m, inflated; positive = deeper) of a box shape at `q0`, with
+    /// its shape and obstacle, if any box pair penetrates deeper than `limit`.
+    pub fn box_start_penetration(
+        &self,
+        q0: &[f64],
+        limit: f64,
+    ) -> Result<Option<(usize, usize, f64)>, PlanError> {
+        Ok(self
+            .config_contacts(q0, 0.0)?
+            .iter()
+            .filter(|c| c.shape >= self.capsules.len() && -c.contact.plain > limit)
+            .map(|c| (c.shape, c.contact.obstacle, -c.contact.plain))
+            .max_by(|a, b| a.2.total_cmp(&b.2)))
+    }
+
     /// Smallest acceptance margin at `q` (m): `≥ 0` when every pair is accepted (start contacts
     /// by their own rule); capped at `activation + acceptance`.
     pub fn config_margin(&self, q: &[f64]) -> Result<f64, PlanError> {
@@ -379,7 +555,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         Ok(self
             .config_contacts(q, self.activation.max(0.0))?
             .iter()
-            .map(|c| c.contact.distance - self.thresholds(c.shape, c.obstacle()).1)
+            .map(|c| self.margin_of(c.shape, &c.contact, &c.pose_world_link))
             .fold(cap, f64::min))
     }
 
@@ -398,6 +574,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 shape: c.shape,
                 obstacle: c.contact.obstacle,
                 distance: c.contact.distance,
+                plain: (!c.contact.support).then_some(c.contact.plain),
+                neighbour: c.shape >= self.capsules.len() && !c.contact.support && !c.contact.wall,
+                move_up: c.contact.move_up,
             })
             .collect())
     }
@@ -421,6 +600,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         let mut shapes = Vec::with_capacity(ns);
         let mut contacts: Vec<Contact> = Vec::new();
         let mut jac_cache: Vec<(usize, LinkJacobian)> = Vec::new();
+        let mut terms: Vec<(f64, Point3<f64>, Vector3<f64>)> = Vec::new();
         if let Some(w) = weights_out.as_deref_mut() {
             w.clear();
         }
@@ -445,7 +625,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             }
             self.world_shapes(&q, &mut shapes)?;
             jac_cache.clear();
-            for (si, (shape, link)) in shapes.iter().enumerate() {
+            for (si, (shape, link, pose_link)) in shapes.iter().enumerate() {
                 let idx = (k - 1) * ns + si;
                 self.env.contacts(shape, self.activation, &mut contacts);
                 let Some(closest) = contacts
@@ -473,7 +653,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 let w = match weights {
                     Some(w) => w[idx],
                     None => {
-                        let pd = jac.map_or(Vector3::zeros(), |j| j.point_velocity(&closest.point, &qd));
+                        let pd =
+                            jac.map_or(Vector3::zeros(), |j| j.point_velocity(&closest.point, &qd));
                         let w = (pd.norm() + self.speed_floor) / k_total as f64;
                         if let Some(wo) = weights_out.as_deref_mut() {
                             wo.push(w);
@@ -481,11 +662,37 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                         w
                     }
                 };
+                terms.clear();
+                let mut lifting = false;
                 for c in &contacts {
-                    let (cost_thr, accept_thr) = self.thresholds(si, c.obstacle);
+                    let rule = self.rule(si, c.obstacle);
                     min_d = min_d.min(c.distance);
-                    min_margin = min_margin.min(c.distance - accept_thr);
-                    let viol = cost_thr - c.distance;
+                    min_margin = min_margin.min(self.margin_of(si, c, pose_link));
+                    // The distance term and, for start contacts, the plain-distance term.
+                    lifting |= rule.neighbour;
+                    if rule.judge_distance {
+                        terms.push((rule.cost - c.distance, c.point, c.gradient));
+                    }
+                    if let Some(f) = rule.plain_floor {
+                        terms.push((f - c.plain, c.plain_point, c.plain_gradient));
+                    }
+                }
+                // While a neighbour it started touching is still in contact, the box lifts
+                // straight up: its lift points may not move sideways.
+                if lifting {
+                    min_margin = min_margin.min(self.lift_margin(si, pose_link));
+                    for (shape, local, start) in &self.lift_points {
+                        if *shape != si {
+                            continue;
+                        }
+                        let p = pose_link * local;
+                        let d = p - start;
+                        for e in [Vector3::x(), -Vector3::x(), Vector3::y(), -Vector3::y()] {
+                            terms.push((e.dot(&d) - self.lift_tolerance, p, -e));
+                        }
+                    }
+                }
+                for &(viol, point, gradient) in &terms {
                     if viol <= 0.0 {
                         continue;
                     }
@@ -493,7 +700,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     if let (Some(g), Some(j)) = (grad.as_deref_mut(), jac) {
                         for i in 0..n {
                             // ∂d/∂q_i = gradientᵀ J_i(point); the cost is −w·d.
-                            let dq = -w * j.directional(i, &c.point, &c.gradient);
+                            let dq = -w * j.directional(i, &point, &gradient);
                             g[i] += b[0] * dq;
                             g[n + i] += b[1] * dt * dq;
                             g[2 * n + i] += b[2] * dq;
@@ -584,11 +791,10 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 }
                 traj.eval_segment(t, k as f64 / samples as f64, &mut q, &mut v);
                 self.world_shapes(&q, &mut shapes)?;
-                for (si, (shape, _)) in shapes.iter().enumerate() {
+                for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
                     self.env.contacts(shape, look, &mut contacts);
                     for c in &contacts {
-                        let (_, accept) = self.thresholds(si, c.obstacle);
-                        out.min_margin = out.min_margin.min(c.distance - accept);
+                        out.min_margin = out.min_margin.min(self.margin_of(si, c, pose_link));
                         if !self.is_start_contact(si, c.obstacle) {
                             out.min_clearance = out.min_clearance.min(c.distance);
                         }

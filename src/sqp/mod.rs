@@ -6,7 +6,7 @@ mod layout;
 mod settings;
 
 pub use collision::{
-    CollisionModel, DenseCheck, SegmentCost, SegmentEnds, ShapeContact, StartContact,
+    CollisionModel, DenseCheck, PairRule, SegmentCost, SegmentEnds, ShapeContact, StartContact,
 };
 pub use layout::Layout;
 pub use settings::{JacobianMode, PlannerSettings, SearchMode};
@@ -127,7 +127,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             n: robot.dof(),
             h: settings.horizon,
         };
-        let model = CollisionModel::new(
+        let mut model = CollisionModel::new(
             robot,
             env,
             problem.capsules(),
@@ -139,6 +139,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             settings.acceptance_tolerance,
             settings.separation_tolerance,
         );
+        model.lift_tolerance = settings.lift_tolerance;
         Self {
             model,
             backend,
@@ -164,6 +165,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
     /// Sets the start contacts that may only separate (see [`CollisionModel`]).
     pub fn set_start_contacts(&mut self, contacts: Vec<StartContact>) {
         self.model.set_start_contacts(contacts);
+    }
+
+    /// Sets the start contacts and lift points at `q0` (see [`CollisionModel::with_start`]).
+    pub fn set_start(&mut self, q0: &[f64]) -> Result<(), PlanError> {
+        self.model.start_at(q0)
     }
 
     fn linearize(&mut self, x: &[f64], dt: f64) -> Result<Linearization, PlanError> {
@@ -327,6 +333,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         let mut weight = s.collision_weight;
         let mut trust = s.trust_box;
         let mut lin = self.linearize(&x, dt)?;
+        // A seed that is already collision-free and within the limits (e.g. the lift-first seed
+        // out of a tight pocket) is the first feasible trajectory itself: the SQP's first step
+        // could only leave it.
+        if stop_when_feasible
+            && lin.min_margin() >= 0.0
+            && (init.dynamics_residual() < 1e-9)
+            && self.verify(init)?
+        {
+            return Ok(SqpOutcome::Feasible(init.clone()));
+        }
         let mut feasible_x: Option<Vec<f64>> = None;
         let mut have_dynamic_iterate = false;
         let mut best_in_collision: Option<(Vec<f64>, f64)> = None;

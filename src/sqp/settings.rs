@@ -43,8 +43,21 @@ pub struct PlannerSettings {
     pub acceptance_tolerance: f64,
     /// How much closer than at the start a start contact (a pair closer than the activation
     /// distance at the grasp: the box on its support, against a neighbour or a wall) may come, m
-    /// (default: 0.001). Such pairs may only separate.
+    /// (default: 0.001). Such pairs may only separate. Measured on 59 generated picks
+    /// (`docs/results/README.md`): 1 mm solved 51 (43 exact-geometry clean), 0.5 mm 46 (40),
+    /// 0.1 mm 34 (33) — a tighter floor is more often exact but starves the SQP.
     pub separation_tolerance: f64,
+    /// A grasped box whose plain (Euclidean) penetration of an obstacle of the model exceeds this
+    /// at the start is `start_in_collision` (an inconsistent scene), m (default: 0.05). The
+    /// capsule height map over-reaches real boxes by up to about 4 cm (column radius 16 mm, half a
+    /// cell, the 1 cm inflation), so a box that merely touches its neighbours stays below it.
+    pub max_start_penetration: f64,
+    /// Sideways tolerance of the straight-up lift out of a pocket, m (default: 0 = off): when
+    /// > 0, a grasped box that starts touching a neighbour keeps its eight corners within this
+    /// horizontal distance of their start while any such neighbour is still in contact. Off by
+    /// default: measured on 59 generated picks (`docs/results/README.md`), a 4 mm lift tolerance
+    /// solved 29 instead of 51 of them with no gain in exact-geometry success.
+    pub lift_tolerance: f64,
     /// Pairs closer than the activation distance at the start may only separate (default: true).
     /// False gives the paper's rule: any penetration at the start is `start_in_collision` (the
     /// capsule box-model ablation).
@@ -109,6 +122,8 @@ impl Default for PlannerSettings {
             activation_distance: 0.005,
             separation_tolerance: 0.001,
             start_contacts: true,
+            lift_tolerance: 0.0,
+            max_start_penetration: 0.05,
             speed_floor: 0.1,
             collision_weight: 1e4,
             penalty_increase: 10.0,
@@ -155,6 +170,8 @@ impl PlannerSettings {
             ("acceptance_tolerance", self.acceptance_tolerance),
             ("activation_distance", self.activation_distance),
             ("separation_tolerance", self.separation_tolerance),
+            ("lift_tolerance", self.lift_tolerance),
+            ("max_start_penetration", self.max_start_penetration),
             ("speed_floor", self.speed_floor),
         ] {
             if !nonneg(x) {

@@ -67,14 +67,16 @@ impl WarmStarter for LinearWarmStart {
             let s = t as f64 / h as f64;
             q.extend(r.start.iter().zip(r.goal).map(|(a, b)| a + s * (b - a)));
         }
-        let trajectory = Trajectory {
+        // A dynamically consistent trajectory through (close to) those knots, so that the SQP
+        // starts from the lift itself rather than first repairing its dynamics.
+        let trajectory = Trajectory::fit_knots(&q, n, self.t_step).unwrap_or(Trajectory {
             dof: n,
             t_step: self.t_step,
             q,
             v: vec![0.0; (h + 1) * n],
             a: vec![0.0; (h + 1) * n],
             j: vec![0.0; h * n],
-        };
+        });
         Ok(WarmStart { trajectory })
     }
 }
@@ -87,9 +89,10 @@ impl WarmStarter for LinearWarmStart {
 pub struct LiftWarmStart {
     /// Segment duration to try first, s (default: 0.160).
     pub t_step: f64,
-    /// Height to raise the tip by, m (default: 0.35).
+    /// Height to raise the tip by, m (default: 0.4: a box on the floor of the 0.46 m deep bin ends near the rim).
     pub lift: f64,
-    /// Fraction of the segments spent lifting (default: 0.3).
+    /// Fraction of the segments spent lifting (default: 0.45: short, nearly straight steps, so the
+    /// dynamically consistent fit stays within a millimetre of the vertical line).
     pub lift_fraction: f64,
 }
 
@@ -97,8 +100,8 @@ impl Default for LiftWarmStart {
     fn default() -> Self {
         Self {
             t_step: 0.160,
-            lift: 0.35,
-            lift_fraction: 0.3,
+            lift: 0.4,
+            lift_fraction: 0.45,
         }
     }
 }
@@ -185,14 +188,16 @@ impl WarmStarter for LiftWarmStart {
             let s = (t - k) as f64 / (h - k) as f64;
             q.extend(top.iter().zip(r.goal).map(|(a, b)| a + s * (b - a)));
         }
-        let trajectory = Trajectory {
+        // A dynamically consistent trajectory through (close to) those knots, so that the SQP
+        // starts from the lift itself rather than first repairing its dynamics.
+        let trajectory = Trajectory::fit_knots(&q, n, self.t_step).unwrap_or(Trajectory {
             dof: n,
             t_step: self.t_step,
             q,
             v: vec![0.0; (h + 1) * n],
             a: vec![0.0; (h + 1) * n],
             j: vec![0.0; h * n],
-        };
+        });
         Ok(WarmStart { trajectory })
     }
 }
