@@ -357,7 +357,7 @@ pub enum LoadedPick {
     /// A pick with a feasible grasp.
     Ready {
         /// The scene.
-        scene: Scene,
+        scene: Box<Scene>,
         /// The pick.
         pick: Box<Pick>,
         /// The scene's frame (depth + instance ids), when found beside the scene file.
@@ -387,7 +387,7 @@ pub fn load_pick(
     Ok(
         match prepare_pick_with_images(&scene, cell, &settings, images.as_ref())? {
             Ok(p) => LoadedPick::Ready {
-                scene,
+                scene: Box::new(scene),
                 pick: Box::new(p),
                 images,
             },
@@ -435,6 +435,21 @@ fn mean_std(xs: &[f64]) -> Option<(f64, f64)> {
     let m = xs.iter().sum::<f64>() / xs.len() as f64;
     let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / xs.len() as f64;
     Some((m, v.sqrt()))
+}
+
+/// The kind of a status string: `"UpOverDown(LiftUnreachable { … })"` → `"UpOverDown(LiftUnreachable)"`,
+/// `"StartInCollision { clearance: … }"` → `"StartInCollision"`.
+fn status_kind(status: &str) -> String {
+    let head: String = status
+        .split(['{', ' '])
+        .next()
+        .unwrap_or(status)
+        .to_string();
+    if head.contains('(') && !head.ends_with(')') {
+        format!("{head})")
+    } else {
+        head
+    }
 }
 
 /// The Markdown table in the paper's layout, plus the columns the paper lacks.
@@ -508,9 +523,11 @@ pub fn markdown_table(
         }
         let mut counts: Vec<(String, usize)> = Vec::new();
         for r in &rs {
-            match counts.iter_mut().find(|(k, _)| *k == r.status) {
+            // The kind of outcome only (baseline statuses carry their numbers in the JSON lines).
+            let key = status_kind(&r.status);
+            match counts.iter_mut().find(|(k, _)| *k == key) {
                 Some((_, c)) => *c += 1,
-                None => counts.push((r.status.clone(), 1)),
+                None => counts.push((key, 1)),
             }
         }
         counts.sort();

@@ -244,7 +244,7 @@ impl SceneImages {
             }
         }
         Ok(Some(SceneImages {
-            camera: camera.clone(),
+            camera: *camera,
             depth,
             instances,
         }))

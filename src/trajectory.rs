@@ -160,18 +160,23 @@ impl Trajectory {
             }
             rhs[h] = knots[h * dof + i] - q0;
             let x = lu.solve(&rhs)?;
+            let mut xj = x.rows(0, h).into_owned();
+            // Two min-norm corrections make the end conditions hold to rounding (the KKT solve
+            // alone leaves ~1e-9 there, which a verification at 1e-6 rad/s could notice after
+            // retiming).
+            let target = nalgebra::Vector3::new(rhs[h], 0.0, 0.0);
+            let cct = (&c * c.transpose()).try_inverse()?;
+            for _ in 0..2 {
+                let r = &c * &xj - target;
+                xj -= c.transpose() * (&cct * r);
+            }
             for sgm in 0..h {
-                j[sgm * dof + i] = x[sgm] / h3;
+                j[sgm * dof + i] = xj[sgm] / h3;
             }
         }
         let start = &knots[..dof];
         let rest = vec![0.0; dof];
-        let mut t = Trajectory::from_jerk(start, &rest, &rest, j, t_step);
-        // The end is exact up to rounding: snap it.
-        t.q[h * dof..].copy_from_slice(&knots[h * dof..]);
-        t.v[h * dof..].iter_mut().for_each(|x| *x = 0.0);
-        t.a[h * dof..].iter_mut().for_each(|x| *x = 0.0);
-        Some(t)
+        Some(Trajectory::from_jerk(start, &rest, &rest, j, t_step))
     }
 
     /// Number of segments `H`.

@@ -218,6 +218,15 @@ impl TrajectoryFile {
                 return Err(parse(format!("{what}[{r}][{c}] is not a finite number")));
             }
         }
+        for (i, b) in f.collision.tip_boxes.iter().enumerate() {
+            if !b.size.iter().all(|x| x.is_finite() && *x > 0.0)
+                || !b.pose.iter().all(|x| x.is_finite())
+            {
+                return Err(parse(format!(
+                    "collision.tip_boxes[{i}] needs three finite sizes > 0 and a finite pose"
+                )));
+            }
+        }
         if !(f.t_step.is_finite() && f.t_step > 0.0) || h == 0 {
             return Err(parse("t_step must be > 0 and horizon >= 1".into()));
         }

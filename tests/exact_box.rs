@@ -379,7 +379,7 @@ fn the_instance_image_and_the_pose_carve_the_same_cells_on_rendered_scenes() {
     for (name, s) in [("wall", against_wall()), ("wedged", wedged())] {
         let rgbd = bomp_environments::render_rgbd(&s.boxes, Some(&s.bin), &camera).unwrap();
         let images = SceneImages {
-            camera: camera.clone(),
+            camera,
             depth: rgbd.depth.clone(),
             instances: rgbd.instances.clone(),
         };

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use bomp_environments::{
     Bin, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, Clearance, CollisionEnv,
-    ExactBoxScene, GridSpec, HeightMap, MeshSceneEnv,
+    ExactBoxScene, GridSpec, HeightMap, MeshSceneEnv, OrientedBox, QueryShape,
 };
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -223,6 +223,44 @@ fn bench(c: &mut Criterion) {
                 })
             },
         );
+    }
+    g.finish();
+
+    // The grasped box as its cuboid (rounded by the 1 cm inflation), every contact within the
+    // 5 mm activation distance, against a map carved only where its top is the target: at the
+    // grasp (in the pile, the worst case), halfway up (5 cm above its start) and above the pile
+    // (30 cm), as the samples of a pick motion are. The result buffer is reused (no allocation).
+    let mut env_t = CapsuleHeightMapEnv::for_bin(
+        HeightMap::from_boxes(&boxes, &GridSpec::default_for_bin(&bin).unwrap()).unwrap(),
+        &bin,
+        &CapsuleModelSettings::default(),
+    )
+    .unwrap();
+    let cells =
+        bomp_environments::target_cells_from_pose(env_t.height_map(), &boxes, gi, 0.003).unwrap();
+    env_t.carve_cells(&cells);
+    let mut g = c.benchmark_group("cuboid_query");
+    let mut buf_c = Vec::with_capacity(256);
+    for (name, dz) in [
+        ("at_grasp", 0.0),
+        ("lifted_5cm", 0.05),
+        ("above_pile_30cm", 0.30),
+    ] {
+        let mut pose = target.pose();
+        pose.translation.vector.z += dz;
+        let q = QueryShape::Cuboid(OrientedBox {
+            pose,
+            half_extents: target.half_extents(),
+            radius: 0.01,
+        });
+        env_t.contacts(&q, 0.005, &mut buf_c);
+        eprintln!("cuboid {name}: {} contacts", buf_c.len());
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                env_t.contacts(black_box(&q), 0.005, &mut buf_c);
+                buf_c.len()
+            })
+        });
     }
     g.finish();
 

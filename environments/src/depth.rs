@@ -805,42 +805,30 @@ pub fn write_instances_png_file(
 /// Reads a 16-bit greyscale PNG of raw values (an instance image, or depth in millimetres before
 /// conversion): `(width, height, values)`, row-major.
 pub fn read_png_u16<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvError> {
-    let decoder = png::Decoder::new(reader);
-    let mut reader = decoder.read_info().map_err(png_err)?;
-    let info = reader.info();
-    if info.bit_depth != png::BitDepth::Sixteen || info.color_type != png::ColorType::Grayscale {
-        return Err(png_err(format!(
-            "expected 16-bit greyscale, got {:?} {:?}",
-            info.bit_depth, info.color_type
-        )));
-    }
-    let (w, h) = (info.width as usize, info.height as usize);
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).map_err(png_err)?;
-    let line = frame.line_size;
-    let mut out = Vec::with_capacity(w * h);
-    for v in 0..h {
-        let row = &buf[v * line..v * line + 2 * w];
-        out.extend(
-            row.chunks_exact(2)
-                .map(|b| u16::from_be_bytes([b[0], b[1]])),
-        );
-    }
-    Ok((w, h, out))
+    read_png_grey(reader, false)
 }
 
 /// Reads an 8- or 16-bit greyscale PNG of ids (an instance image: `i + 1` for box `i`):
 /// `(width, height, ids)`, row-major. 8-bit images (as other simulators write them) are widened.
 pub fn read_png_ids<R: Read>(reader: R) -> Result<(usize, usize, Vec<u16>), EnvError> {
+    read_png_grey(reader, true)
+}
+
+/// Decodes a greyscale PNG into u16 values: 16-bit always, 8-bit (widened) when `allow_8bit`.
+fn read_png_grey<R: Read>(
+    reader: R,
+    allow_8bit: bool,
+) -> Result<(usize, usize, Vec<u16>), EnvError> {
     let decoder = png::Decoder::new(reader);
     let mut reader = decoder.read_info().map_err(png_err)?;
     let info = reader.info();
     let depth16 = match (info.bit_depth, info.color_type) {
         (png::BitDepth::Sixteen, png::ColorType::Grayscale) => true,
-        (png::BitDepth::Eight, png::ColorType::Grayscale) => false,
+        (png::BitDepth::Eight, png::ColorType::Grayscale) if allow_8bit => false,
         (b, c) => {
             return Err(png_err(format!(
-                "expected 8- or 16-bit greyscale ids, got {b:?} {c:?}"
+                "expected {} greyscale, got {b:?} {c:?}",
+                if allow_8bit { "8- or 16-bit" } else { "16-bit" }
             )))
         }
     };

@@ -111,17 +111,15 @@ impl ExactBoxScene {
         self.shapes.is_empty()
     }
 
-    /// The closest (query shape, obstacle) pair with signed distance `< max_distance`, skipping
-    /// `Box(exclude_box)`; `None` when nothing is that close. Non-finite shapes are reported as
-    /// an error-free `None` only if nothing else is close: validate inputs upstream.
-    pub fn closest(
+    /// Calls `hit` for every (query shape, obstacle) pair with signed distance `< bound`, skipping
+    /// `Box(exclude_box)`; `bound` may shrink during the traversal (the closest-pair search).
+    fn visit_pairs(
         &self,
         queries: &[VerifyShape],
         exclude_box: Option<usize>,
-        max_distance: f64,
-    ) -> Option<ExactProximity> {
-        let mut best: Option<ExactProximity> = None;
-        let mut best_d = max_distance;
+        bound: &std::cell::Cell<f64>,
+        mut hit: impl FnMut(ExactProximity),
+    ) {
         for (qi, q) in queries.iter().enumerate() {
             let (pose_q, shape_q): (Isometry3<f64>, Box<dyn Shape>) = match q {
                 VerifyShape::Capsule(c) => (Isometry3::identity(), Box::new(*c)),
@@ -132,7 +130,7 @@ impl ExactBoxScene {
             let qbox = shape_q.compute_aabb(&pose_q);
             self.bvh.traverse(|node| {
                 let gap = aabb_gap(&node.aabb(), &qbox);
-                if gap > 0.0 && gap >= best_d {
+                if gap > 0.0 && gap >= bound.get() {
                     return TraversalAction::Prune;
                 }
                 if let Some(leaf) = node.leaf_data() {
@@ -145,23 +143,39 @@ impl ExactBoxScene {
                         }
                     }
                     if let Some((d, p1, p2)) =
-                        signed_distance(&pose_q, shape_q.as_ref(), pose_o, cub, best_d)
+                        signed_distance(&pose_q, shape_q.as_ref(), pose_o, cub, bound.get())
                     {
-                        if d < best_d {
-                            best_d = d;
-                            best = Some(ExactProximity {
-                                distance: d,
-                                query: qi,
-                                obstacle: *tag,
-                                point_query: p1,
-                                point_obstacle: p2,
-                            });
-                        }
+                        hit(ExactProximity {
+                            distance: d,
+                            query: qi,
+                            obstacle: *tag,
+                            point_query: p1,
+                            point_obstacle: p2,
+                        });
                     }
                 }
                 TraversalAction::Continue
             });
         }
+    }
+
+    /// The closest (query shape, obstacle) pair with signed distance `< max_distance`, skipping
+    /// `Box(exclude_box)`; `None` when nothing is that close. Non-finite shapes are reported as
+    /// an error-free `None` only if nothing else is close: validate inputs upstream.
+    pub fn closest(
+        &self,
+        queries: &[VerifyShape],
+        exclude_box: Option<usize>,
+        max_distance: f64,
+    ) -> Option<ExactProximity> {
+        let bound = std::cell::Cell::new(max_distance);
+        let mut best: Option<ExactProximity> = None;
+        self.visit_pairs(queries, exclude_box, &bound, |p| {
+            if p.distance < bound.get() {
+                bound.set(p.distance);
+                best = Some(p);
+            }
+        });
         best
     }
 
@@ -176,43 +190,8 @@ impl ExactBoxScene {
         out: &mut Vec<ExactProximity>,
     ) {
         out.clear();
-        for (qi, q) in queries.iter().enumerate() {
-            let (pose_q, shape_q): (Isometry3<f64>, Box<dyn Shape>) = match q {
-                VerifyShape::Capsule(c) => (Isometry3::identity(), Box::new(*c)),
-                VerifyShape::Cuboid { pose, half_extents } => {
-                    (*pose, Box::new(Cuboid::new(*half_extents)))
-                }
-            };
-            let qbox = shape_q.compute_aabb(&pose_q);
-            self.bvh.traverse(|node| {
-                let gap = aabb_gap(&node.aabb(), &qbox);
-                if gap > 0.0 && gap >= max_distance {
-                    return TraversalAction::Prune;
-                }
-                if let Some(leaf) = node.leaf_data() {
-                    let Some((pose_o, cub, tag)) = self.shapes.get(leaf as usize) else {
-                        return TraversalAction::Continue;
-                    };
-                    if let (Some(ex), ExactObstacle::Box(i)) = (exclude_box, tag) {
-                        if ex == *i {
-                            return TraversalAction::Continue;
-                        }
-                    }
-                    if let Some((d, p1, p2)) =
-                        signed_distance(&pose_q, shape_q.as_ref(), pose_o, cub, max_distance)
-                    {
-                        out.push(ExactProximity {
-                            distance: d,
-                            query: qi,
-                            obstacle: *tag,
-                            point_query: p1,
-                            point_obstacle: p2,
-                        });
-                    }
-                }
-                TraversalAction::Continue
-            });
-        }
+        let bound = std::cell::Cell::new(max_distance);
+        self.visit_pairs(queries, exclude_box, &bound, |p| out.push(p));
     }
 
     /// The minimum signed distance (m) between any query shape and any obstacle except

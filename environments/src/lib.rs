@@ -23,9 +23,14 @@
 //! - [`sim`]: physics-simulated bins (rapier3d-f64): boxes dropped in layers, settled, and
 //!   taken out topmost-first as in a picking cycle.
 //!
+//! - [`QueryShape`] / [`Contact`] ([`shape`]): the query shapes — capsules and oriented, rounded
+//!   boxes (the grasped box as its real cuboid) — and the contacts [`CollisionEnv::contacts`]
+//!   returns for *every* obstacle within a distance, with the true derivative under a rigid
+//!   motion; [`carve`]: carving only the cells whose top is the target box.
+//!
 //! **What it is not for.** It knows nothing of robots, joints or trajectories: callers pass
-//! world-frame capsules (parry's [`Capsule`], the vocabulary shared with `bomp-robots`) and get
-//! distances, witness points and directions back; turning those into joint-space constraints
+//! world-frame capsules and boxes (parry's [`Capsule`] and [`OrientedBox`], the vocabulary shared
+//! with `bomp-robots`) and get distances, witness points and gradients back; turning those into joint-space constraints
 //! (point Jacobians, CHOMP speed scaling, per-segment sums) is the planner's job. Perception (box
 //! fitting, grasps) lives elsewhere.
 //!

@@ -501,7 +501,7 @@ impl BoxColumnQuery {
         max_distance: f64,
     ) -> Option<ColumnHit> {
         // A column of negative length, a removed (−∞) column or NaN input has no contact.
-        if !(z_top >= z_bottom) || !(cx.is_finite() && cy.is_finite() && z_top.is_finite()) {
+        if !(z_top >= z_bottom && cx.is_finite() && cy.is_finite() && z_top.is_finite()) {
             return None;
         }
         let big_r = rc + self.radius;

@@ -189,14 +189,7 @@ impl GraspedBox {
                 ),
             });
         }
-        let p = &self.pose_tip_box;
-        if !p
-            .translation
-            .vector
-            .iter()
-            .chain(p.rotation.coords.iter())
-            .all(|x| x.is_finite())
-        {
+        if !pose_is_finite(&self.pose_tip_box) {
             return Err(RobotError::Config {
                 message: "grasped box pose is not finite".into(),
             });
@@ -293,14 +286,7 @@ impl AttachedBox {
                 ),
             });
         }
-        let p = &self.pose_link_box;
-        if !p
-            .translation
-            .vector
-            .iter()
-            .chain(p.rotation.coords.iter())
-            .all(|x| x.is_finite())
-        {
+        if !pose_is_finite(&self.pose_link_box) {
             return Err(RobotError::Config {
                 message: "attached box pose is not finite".into(),
             });
@@ -320,4 +306,13 @@ impl AttachedBox {
     pub fn world_pose(&self, pose_world_link: &Isometry3<f64>) -> Isometry3<f64> {
         pose_world_link * self.pose_link_box
     }
+}
+
+/// Whether every number of a pose (translation and quaternion) is finite.
+fn pose_is_finite(p: &Isometry3<f64>) -> bool {
+    p.translation
+        .vector
+        .iter()
+        .chain(p.rotation.coords.iter())
+        .all(|x| x.is_finite())
 }

@@ -44,7 +44,7 @@ pub struct PlannerSettings {
     /// How much closer than at the start a start contact (a pair closer than the activation
     /// distance at the grasp: the box on its support, against a neighbour or a wall) may come, m
     /// (default: 0.001). Such pairs may only separate. Measured on 59 generated picks
-    /// (`docs/results/README.md`): 1 mm solved 51 (43 exact-geometry clean), 0.5 mm 46 (40),
+    /// (`docs/results/exact-box/README.md`): 1 mm solved 51 (43 exact-geometry clean), 0.5 mm 46 (40),
     /// 0.1 mm 34 (33) — a tighter floor is more often exact but starves the SQP.
     pub separation_tolerance: f64,
     /// A grasped box whose plain (Euclidean) penetration of an obstacle of the model exceeds this
@@ -53,10 +53,10 @@ pub struct PlannerSettings {
     /// cell, the 1 cm inflation), so a box that merely touches its neighbours stays below it.
     pub max_start_penetration: f64,
     /// Sideways tolerance of the straight-up lift out of a pocket, m (default: 0 = off): when
-    /// > 0, a grasped box that starts touching a neighbour keeps its eight corners within this
-    /// horizontal distance of their start while any such neighbour is still in contact. Off by
-    /// default: measured on 59 generated picks (`docs/results/README.md`), a 4 mm lift tolerance
-    /// solved 29 instead of 51 of them with no gain in exact-geometry success.
+    /// positive, a grasped box that starts touching a neighbour keeps its eight corners within
+    /// this horizontal distance of their start while any such neighbour is still in contact. Off
+    /// by default: measured on 59 generated picks (`docs/results/exact-box/README.md`), a 4 mm
+    /// lift tolerance solved 29 instead of 51 of them with no gain in exact-geometry success.
     pub lift_tolerance: f64,
     /// Pairs closer than the activation distance at the start may only separate (default: true).
     /// False gives the paper's rule: any penetration at the start is `start_in_collision` (the
