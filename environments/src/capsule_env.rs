@@ -58,7 +58,7 @@ use crate::error::{check_finite, EnvError};
 use crate::geometry::{
     closest_points_segment_segment, fallback_normal, move_up_distance, VerticalQuery,
 };
-use crate::heightmap::{HeightMap, DEFAULT_WALL_PADDING_CELLS};
+use crate::heightmap::{center_span, HeightMap, DEFAULT_WALL_PADDING_CELLS};
 use crate::scene::Bin;
 use crate::shape::{BoxColumnQuery, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
 
@@ -755,16 +755,14 @@ impl CapsuleHeightMapEnv {
 }
 
 impl CapsuleHeightMapEnv {
-    /// Index range `[lo, hi]` of the cells whose centre lies within `[lo, hi]` along one axis.
+    /// `(r0, r1, c0, c1)`: the cells whose centre lies within `[x_lo, x_hi] × [y_lo, y_hi]`
+    /// ([`center_span`] per axis); `None` when none does.
     #[inline]
-    fn center_range(lo: f64, hi: f64, o: f64, inv_d: f64, n: usize) -> Option<(usize, usize)> {
-        let a = ((lo - o) * inv_d - 0.5).ceil();
-        let b = ((hi - o) * inv_d - 0.5).floor();
-        let top = n as f64 - 1.0;
-        if !(b >= 0.0 && a <= top && a <= b) {
-            return None;
-        }
-        Some((a.max(0.0) as usize, b.min(top) as usize))
+    fn cell_window(&self, x: [f64; 2], y: [f64; 2]) -> Option<(usize, usize, usize, usize)> {
+        let [dx, dy] = self.map.cell_size();
+        let (r0, r1) = center_span(x[0], x[1], self.x0, dx, self.rows)?;
+        let (c0, c1) = center_span(y[0], y[1], self.y0, dy, self.cols)?;
+        Some((r0, r1, c0, c1))
     }
 
     /// Every column capsule within `max_distance` of `capsule` (plain distance), with the move-up
@@ -777,21 +775,9 @@ impl CapsuleHeightMapEnv {
             return;
         }
         let general = a.z.min(b.z) <= self.z0;
-        let Some((r0, r1)) = Self::center_range(
-            a.x.min(b.x) - reach,
-            a.x.max(b.x) + reach,
-            self.x0,
-            self.inv_dx,
-            self.rows,
-        ) else {
-            return;
-        };
-        let Some((c0, c1)) = Self::center_range(
-            a.y.min(b.y) - reach,
-            a.y.max(b.y) + reach,
-            self.y0,
-            self.inv_dy,
-            self.cols,
+        let Some((r0, r1, c0, c1)) = self.cell_window(
+            [a.x.min(b.x) - reach, a.x.max(b.x) + reach],
+            [a.y.min(b.y) - reach, a.y.max(b.y) + reach],
         ) else {
             return;
         };
@@ -844,21 +830,9 @@ impl CapsuleHeightMapEnv {
             return;
         }
         let hw = q.half_widths;
-        let Some((r0, r1)) = Self::center_range(
-            q.center.x - hw.x - reach,
-            q.center.x + hw.x + reach,
-            self.x0,
-            self.inv_dx,
-            self.rows,
-        ) else {
-            return;
-        };
-        let Some((c0, c1)) = Self::center_range(
-            q.center.y - hw.y - reach,
-            q.center.y + hw.y + reach,
-            self.y0,
-            self.inv_dy,
-            self.cols,
+        let Some((r0, r1, c0, c1)) = self.cell_window(
+            [q.center.x - hw.x - reach, q.center.x + hw.x + reach],
+            [q.center.y - hw.y - reach, q.center.y + hw.y + reach],
         ) else {
             return;
         };

@@ -428,13 +428,6 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         Ok(())
     }
 
-    /// `(cost threshold, accepted threshold)` of the pair (shape, obstacle), m.
-    #[inline]
-    pub fn thresholds(&self, shape: usize, obstacle: usize) -> (f64, f64) {
-        let r = self.rule(shape, obstacle);
-        (r.cost, r.accept)
-    }
-
     /// The rule of the pair (shape, obstacle): thresholds of `distance`, and for a start contact
     /// the floor of its plain distance.
     #[inline]
@@ -469,7 +462,18 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     /// The acceptance margin of one contact (m; `≥ 0`: accepted), its link at `pose_world_link`.
     #[inline]
     pub fn margin_of(&self, shape: usize, c: &Contact, pose_world_link: &Isometry3<f64>) -> f64 {
-        let r = self.rule(shape, c.obstacle);
+        self.margin_under(&self.rule(shape, c.obstacle), shape, c, pose_world_link)
+    }
+
+    /// [`CollisionModel::margin_of`] with the pair's rule already looked up.
+    #[inline]
+    fn margin_under(
+        &self,
+        r: &PairRule,
+        shape: usize,
+        c: &Contact,
+        pose_world_link: &Isometry3<f64>,
+    ) -> f64 {
         let mut m = if r.judge_distance {
             c.distance - r.accept
         } else {
@@ -667,7 +671,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 for c in &contacts {
                     let rule = self.rule(si, c.obstacle);
                     min_d = min_d.min(c.distance);
-                    min_margin = min_margin.min(self.margin_of(si, c, pose_link));
+                    min_margin = min_margin.min(self.margin_under(&rule, si, c, pose_link));
                     // The distance term and, for start contacts, the plain-distance term.
                     lifting |= rule.neighbour;
                     if rule.judge_distance {
@@ -680,7 +684,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 // While a neighbour it started touching is still in contact, the box lifts
                 // straight up: its lift points may not move sideways.
                 if lifting {
-                    min_margin = min_margin.min(self.lift_margin(si, pose_link));
+                    // (their margin is in `margin_under` of the neighbour contacts above)
                     for (shape, local, start) in &self.lift_points {
                         if *shape != si {
                             continue;

@@ -162,11 +162,6 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         &self.model
     }
 
-    /// Sets the start contacts that may only separate (see [`CollisionModel`]).
-    pub fn set_start_contacts(&mut self, contacts: Vec<StartContact>) {
-        self.model.set_start_contacts(contacts);
-    }
-
     /// Sets the start contacts and lift points at `q0` (see [`CollisionModel::with_start`]).
     pub fn set_start(&mut self, q0: &[f64]) -> Result<(), PlanError> {
         self.model.start_at(q0)
