@@ -233,18 +233,6 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 message: "contains a non-finite value".into(),
             });
         }
-        let fallback = if settings.fallback_warm_start {
-            Some(
-                LiftWarmStart {
-                    t_step: init.t_step,
-                    ..LiftWarmStart::default()
-                }
-                .warm_start(&req)?
-                .trajectory,
-            )
-        } else {
-            None
-        };
         let observer = &mut self.observer;
         let mut sqp = Sqp::new(
             &self.robot,
@@ -316,6 +304,21 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             }
             sqp.set_start(problem.start())?;
         }
+        let fallback = if settings.fallback_warm_start {
+            let lift = clearing_lift(sqp.model(), problem.start(), problem.goal())?;
+            tracing::debug!(lift, "lift-first seed");
+            Some(
+                LiftWarmStart {
+                    t_step: init.t_step,
+                    lift,
+                    ..LiftWarmStart::default()
+                }
+                .warm_start(&req)?
+                .trajectory,
+            )
+        } else {
+            None
+        };
         let goal_contacts = sqp.model().config_contacts(problem.goal(), 0.0)?;
         if let Some(c) = goal_contacts
             .iter()
@@ -338,6 +341,8 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let mut seed = init.clone();
         let mut infeasible_below = lower;
         let mut any_dynamic = false;
+        // The least-colliding iterate at the last duration tried, for the report of a failure.
+        let mut closest: Option<(f64, Trajectory)> = None;
         let mut notify = |t_step: f64, feasible: bool, metrics: &mut PlanMetrics| {
             metrics.trials.push(Trial { t_step, feasible });
             tracing::info!(
@@ -362,7 +367,17 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 .chain(fallback.iter().map(|f| (1, f.clone())))
                 .collect();
             for (which, s) in seeds {
-                match sqp.solve(t, &s.retimed(t / s.t_step), deadline, true)? {
+                let s = s.retimed(t / s.t_step);
+                if tracing::enabled!(tracing::Level::DEBUG) {
+                    let d = sqp.model().dense_check(&s, 20, CLEARANCE_HORIZON)?;
+                    tracing::debug!(
+                        t_step = t,
+                        seed = which,
+                        worst = d.worst.map(|w| sqp.model().describe(&w)),
+                        "seed"
+                    );
+                }
+                match sqp.solve(t, &s, deadline, true)? {
                     SqpOutcome::Feasible(traj) => {
                         found = Some(traj);
                         break;
@@ -377,10 +392,19 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                         ));
                     }
                     SqpOutcome::LimitsInfeasible => {}
-                    SqpOutcome::InCollision { last, .. } => {
+                    SqpOutcome::InCollision {
+                        last, min_margin, ..
+                    } => {
                         tried_dynamic = true;
-                        if let (0, Some(l)) = (which, last) {
-                            seed = l;
+                        if let Some(l) = last {
+                            if closest.as_ref().is_none_or(|(m, c)| {
+                                c.t_step < l.t_step || (c.t_step == l.t_step && *m < min_margin)
+                            }) {
+                                closest = Some((min_margin, l.clone()));
+                            }
+                            if which == 0 {
+                                seed = l;
+                            }
                         }
                     }
                 }
@@ -397,7 +421,23 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 } else {
                     PlanStatus::LimitsInfeasible
                 };
-                return Ok(finish(status, None, sqp.stats, metrics, None));
+                let detail = match &closest {
+                    Some((_, c)) => sqp
+                        .model()
+                        .dense_check(c, settings.verify_samples_per_segment, CLEARANCE_HORIZON)?
+                        .worst
+                        .map(|w| {
+                            format!(
+                                "closest iterate (t_step = {:.3} s): {}",
+                                c.t_step,
+                                sqp.model().describe(&w)
+                            )
+                        }),
+                    None => None,
+                };
+                let mut r = finish(status, None, sqp.stats, metrics, None);
+                r.detail = detail;
+                return Ok(r);
             }
             t = (t * 1.5).min(settings.max_t_step);
         };
@@ -435,6 +475,18 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 }
             }
         }
+        // The end conditions to rounding (the QP meets them to its tolerance only); kept only if
+        // the change is that small and the limits still hold.
+        if let Some(c) = best.rest_end_corrected(problem.goal()) {
+            let change =
+                c.q.iter()
+                    .zip(&best.q)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+            if change < 1e-5 && c.limit_usage(self.robot.limits()).within(1e-6) {
+                best = c;
+            }
+        }
         let clearance = sqp
             .model()
             .dense_check(
@@ -452,6 +504,41 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             Some(clearance),
         ))
     }
+}
+
+/// How high the lift-first seed raises the tip: the lowest lift (in 5 cm steps, up to 1 m) at
+/// which every shape is farther than the activation distance from everything, both at the top
+/// and along the straight joint-space line from there to the goal (20 samples), plus 5 cm; so
+/// the seed's move to the goal passes above the bin's walls. [`LiftWarmStart`]'s default when no
+/// lift clears.
+fn clearing_lift<R: Robot, E: CollisionEnv + ?Sized>(
+    model: &crate::sqp::CollisionModel<'_, R, E>,
+    q0: &[f64],
+    goal: &[f64],
+) -> Result<f64, PlanError> {
+    const STEP: f64 = 0.05;
+    const SAMPLES: usize = 20;
+    let seed = LiftWarmStart::default();
+    let limits = model.robot.limits();
+    let mut q = q0.to_vec();
+    let mut p = vec![0.0; q0.len()];
+    let clear = |q: &[f64]| -> Result<bool, PlanError> {
+        Ok(model.config_contacts(q, model.activation)?.is_empty())
+    };
+    'lift: for k in 1..=20 {
+        q = seed.lifted(model.robot, limits, &q, STEP)?;
+        for i in 0..=SAMPLES {
+            let s = i as f64 / SAMPLES as f64;
+            for ((p, a), b) in p.iter_mut().zip(&q).zip(goal) {
+                *p = a + s * (b - a);
+            }
+            if !clear(&p)? {
+                continue 'lift;
+            }
+        }
+        return Ok(k as f64 * STEP + STEP);
+    }
+    Ok(seed.lift)
 }
 
 fn sqp_limits<R: Robot>(r: &R) -> &bomp_robots::JointLimits {

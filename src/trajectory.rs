@@ -179,6 +179,48 @@ impl Trajectory {
         Some(Trajectory::from_jerk(start, &rest, &rest, j, t_step))
     }
 
+    /// The same trajectory with its jerks corrected (per joint, the least-norm change, applied
+    /// twice) so that it ends at rest exactly at `goal`: `q_H = goal`, `v_H = a_H = 0` to
+    /// rounding. An SQP solution meets its end conditions only to the QP's tolerance (~1e-7
+    /// scaled), which a verification at 1e-6 rad/s² could notice; the change is of that size, so
+    /// limits and clearances are unaffected. `None` for a goal of the wrong length, fewer than
+    /// three segments, or a singular system.
+    pub fn rest_end_corrected(&self, goal: &[f64]) -> Option<Self> {
+        let (n, h, dt) = (self.dof, self.horizon(), self.t_step);
+        if goal.len() != n || h < 3 || !(dt > 0.0) || n == 0 {
+            return None;
+        }
+        // Scaled jerk x = h³ j of segment s moves (q_H, h v_H, h² a_H) by x · c(s), with m = H − s − 1
+        // further segments: c = (1/6 + m/2 + m²/2, m + 1/2, 1).
+        let c = nalgebra::DMatrix::<f64>::from_fn(3, h, |r, sgm| {
+            let m = (h - sgm - 1) as f64;
+            match r {
+                0 => 1.0 / 6.0 + 0.5 * m + 0.5 * m * m,
+                1 => m + 0.5,
+                _ => 1.0,
+            }
+        });
+        let cct = (&c * c.transpose()).try_inverse()?;
+        let h3 = dt * dt * dt;
+        let mut j = self.j.clone();
+        let mut out = self.clone();
+        for _ in 0..2 {
+            for i in 0..n {
+                let r = nalgebra::Vector3::new(
+                    out.q[h * n + i] - goal[i],
+                    out.v[h * n + i] * dt,
+                    out.a[h * n + i] * dt * dt,
+                );
+                let dx = c.transpose() * (&cct * r);
+                for sgm in 0..h {
+                    j[sgm * n + i] -= dx[sgm] / h3;
+                }
+            }
+            out = Trajectory::from_jerk(&self.q[..n], &self.v[..n], &self.a[..n], j.clone(), dt);
+        }
+        Some(out)
+    }
+
     /// Number of segments `H`.
     pub fn horizon(&self) -> usize {
         self.j.len() / self.dof.max(1)

@@ -121,3 +121,29 @@ fn rest_to_rest_bound_matches_ruckig() {
         })
         .unwrap();
 }
+
+#[test]
+fn rest_end_correction_lands_exactly_with_a_small_change() {
+    runner(128)
+        .run(&traj_strategy(), |(q0, j, dt)| {
+            let t = Trajectory::from_jerk(&q0, &[0.0; 6], &[0.0; 6], j, dt);
+            // A goal 1e-6 rad from where it ends; the end is not at rest either.
+            let goal: Vec<f64> = t.q_at(16).iter().map(|q| q + 1e-6).collect();
+            let c = t.rest_end_corrected(&goal).unwrap();
+            let scale = 1.0 + t.q.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            for i in 0..6 {
+                prop_assert!((c.q_at(16)[i] - goal[i]).abs() < 1e-12 * scale);
+                prop_assert!(c.v_at(16)[i].abs() * dt < 1e-12 * scale);
+                prop_assert!(c.a_at(16)[i].abs() * dt * dt < 1e-12 * scale);
+                // The start is untouched.
+                prop_assert_eq!(c.q_at(0)[i], q0[i]);
+                prop_assert_eq!(c.v_at(0)[i], 0.0);
+            }
+            prop_assert!(c.dynamics_residual() < 1e-9);
+            Ok(())
+        })
+        .unwrap();
+    // A wrong goal length is refused.
+    let t = Trajectory::from_jerk(&[0.0; 6], &[0.0; 6], &[0.0; 6], vec![1.0; 96], 0.1);
+    assert!(t.rest_end_corrected(&[0.0; 5]).is_none());
+}

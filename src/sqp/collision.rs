@@ -127,9 +127,12 @@ pub struct PairRule {
     pub cost: f64,
     /// Accepted while `distance ≥ accept`, m.
     pub accept: f64,
-    /// For a start contact: also accepted only while `plain ≥ plain_floor` (and the cost has the
-    /// term `w · max(0, plain_floor − plain)`), m.
+    /// For a start contact: also accepted only while `plain ≥ plain_floor`, m.
     pub plain_floor: Option<f64>,
+    /// For a start contact: the cost has the term `w · max(0, plain_cost − plain)`, m (half the
+    /// separation tolerance above `plain_floor`, so that the optimum does not sit on the
+    /// acceptance boundary and dip below it between samples).
+    pub plain_cost: Option<f64>,
     /// For a start contact with a neighbour of a box shape: see [`StartContact::neighbour`].
     pub neighbour: bool,
     /// False for a start contact that began beside its obstacle: its `distance` is not judged
@@ -156,6 +159,30 @@ pub struct DenseCheck {
     /// Smallest inflated distance of the pairs that are not start contacts (m), capped at the
     /// horizon: the clearance to everything the robot did not start touching.
     pub min_clearance: f64,
+    /// The pair with the smallest margin, when some pair is within the horizon.
+    pub worst: Option<WorstPair>,
+}
+
+/// The least accepted (shape, obstacle) pair of a dense check: what keeps a trajectory from
+/// being accepted, for reports.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorstPair {
+    /// Shape index: capsules first, then boxes.
+    pub shape: usize,
+    /// The environment's obstacle index.
+    pub obstacle: usize,
+    /// Time along the trajectory, s.
+    pub time: f64,
+    /// Its acceptance margin, m.
+    pub margin: f64,
+    /// Its inflated signed distance, m.
+    pub distance: f64,
+    /// Whether the pair is a start contact (judged by "may only separate").
+    pub start_contact: bool,
+    /// Whether the obstacle is a wall of the bin.
+    pub wall: bool,
+    /// Whether the obstacle is a pure support of the box (what it rests on).
+    pub support: bool,
 }
 
 /// Everything needed to evaluate collision costs: robot, environment, attached shapes, and the
@@ -438,13 +465,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         {
             Ok(k) => {
                 let s = &self.start_contacts[k];
-                let floor = s.distance - self.separation_tolerance;
+                // Accepted down to the start value less the separation tolerance; penalized
+                // below the start value less half of it.
+                let tol = self.separation_tolerance;
+                let accept = |x0: f64| (-self.acceptance).min(x0 - tol);
+                let cost = |x0: f64| self.activation.min(x0 - 0.5 * tol).max(accept(x0));
                 PairRule {
-                    cost: self.activation.min(floor),
-                    accept: (-self.acceptance).min(floor),
-                    plain_floor: s
-                        .plain
-                        .map(|p| (-self.acceptance).min(p - self.separation_tolerance)),
+                    cost: cost(s.distance),
+                    accept: accept(s.distance),
+                    plain_floor: s.plain.map(accept),
+                    plain_cost: s.plain.map(cost),
                     neighbour: s.neighbour,
                     judge_distance: s.move_up || s.plain.is_none(),
                 }
@@ -453,6 +483,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 cost: self.activation,
                 accept: -self.acceptance,
                 plain_floor: None,
+                plain_cost: None,
                 neighbour: false,
                 judge_distance: true,
             },
@@ -486,6 +517,31 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             m = m.min(self.lift_margin(shape, pose_world_link));
         }
         m
+    }
+
+    /// One line on `w` for reports: which shape against what, when, and by how much.
+    pub fn describe(&self, w: &WorstPair) -> String {
+        let what = if w.wall {
+            "a wall"
+        } else if w.support {
+            "its support"
+        } else {
+            "an obstacle"
+        };
+        let rule = if w.start_contact {
+            "a start contact that may only separate"
+        } else {
+            "not touched at the start"
+        };
+        format!(
+            "{} vs {what} ({} obstacle {}; {rule}) at t = {:.3} s: distance {:.4} m, margin {:.4} m",
+            self.shape_name(w.shape),
+            self.env.name(),
+            w.obstacle,
+            w.time,
+            w.distance,
+            w.margin
+        )
     }
 
     /// Whether (shape, obstacle) is a start contact.
@@ -677,7 +733,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     if rule.judge_distance {
                         terms.push((rule.cost - c.distance, c.point, c.gradient));
                     }
-                    if let Some(f) = rule.plain_floor {
+                    if let Some(f) = rule.plain_cost {
                         terms.push((f - c.plain, c.plain_point, c.plain_gradient));
                     }
                 }
@@ -787,6 +843,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         let mut out = DenseCheck {
             min_margin: horizon,
             min_clearance: horizon,
+            worst: None,
         };
         for t in 0..traj.horizon() {
             for k in 0..=samples {
@@ -798,7 +855,20 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
                     self.env.contacts(shape, look, &mut contacts);
                     for c in &contacts {
-                        out.min_margin = out.min_margin.min(self.margin_of(si, c, pose_link));
+                        let m = self.margin_of(si, c, pose_link);
+                        if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
+                            out.worst = Some(WorstPair {
+                                shape: si,
+                                obstacle: c.obstacle,
+                                time: (t as f64 + k as f64 / samples as f64) * traj.t_step,
+                                margin: m,
+                                distance: c.distance,
+                                start_contact: self.is_start_contact(si, c.obstacle),
+                                wall: c.wall,
+                                support: c.support,
+                            });
+                        }
+                        out.min_margin = out.min_margin.min(m);
                         if !self.is_start_contact(si, c.obstacle) {
                             out.min_clearance = out.min_clearance.min(c.distance);
                         }

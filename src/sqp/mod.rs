@@ -7,6 +7,7 @@ mod settings;
 
 pub use collision::{
     CollisionModel, DenseCheck, PairRule, SegmentCost, SegmentEnds, ShapeContact, StartContact,
+    WorstPair,
 };
 pub use layout::Layout;
 pub use settings::{JacobianMode, PlannerSettings, SearchMode};

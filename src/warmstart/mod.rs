@@ -110,7 +110,7 @@ impl LiftWarmStart {
     /// The configuration after raising the tip link of `robot` by `dz` from `q0` without turning
     /// it (two points of the tip frame, 0.3 m apart along its z axis, both move straight up;
     /// damped least squares on their stacked point Jacobians), clamped to the limits.
-    fn lifted(
+    pub fn lifted(
         &self,
         robot: &dyn Robot,
         limits: &JointLimits,
@@ -175,12 +175,21 @@ impl WarmStarter for LiftWarmStart {
         }
         let n = r.start.len();
         let h = r.horizon;
-        let k = ((h as f64 * self.lift_fraction).round() as usize).clamp(1, h - 1);
+        // A lift higher than the default takes proportionally more knots (at most all but 4), so
+        // that each lifting step stays as short as the default's.
+        let fraction = self.lift_fraction * (self.lift / Self::default().lift).max(1.0);
+        let k = ((h as f64 * fraction).round() as usize).clamp(1, h.saturating_sub(4).max(1));
         let mut q = Vec::with_capacity((h + 1) * n);
         let mut prev = r.start.to_vec();
         q.extend_from_slice(&prev);
-        for _ in 1..=k {
-            prev = self.lifted(r.robot, r.limits, &prev, self.lift / k as f64)?;
+        // The heights follow the rest-to-rest minimum-jerk profile s³(10 − 15s + 6s²): the
+        // first segment of a trajectory from rest is a straight line in joint space (constant
+        // jerk from zero velocity and acceleration), which leaves the vertical line by the chord
+        // error of its step, so the first steps must be short.
+        let ease = |s: f64| s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        for i in 1..=k {
+            let dz = self.lift * (ease(i as f64 / k as f64) - ease((i - 1) as f64 / k as f64));
+            prev = self.lifted(r.robot, r.limits, &prev, dz)?;
             q.extend_from_slice(&prev);
         }
         let top = prev;
