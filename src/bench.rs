@@ -363,10 +363,16 @@ pub enum LoadedPick {
         /// The scene's frame (depth + instance ids), when found beside the scene file.
         images: Option<SceneImages>,
     },
-    /// The grasp is feasible but the scene is inconsistent (the target box penetrates a
-    /// neighbour, the floor or a wall deeper than the scene tolerance): every method ends
-    /// `start_in_collision` on it.
-    Inconsistent(String),
+    /// No method can start: the scene is inconsistent (the target box penetrates a neighbour,
+    /// the floor or a wall deeper than the scene tolerance; status `start_in_collision`), or the
+    /// grasp is feasible but the target is covered by a neighbour (status `target_covered`).
+    /// Counted among the picks, as failures of every method.
+    Blocked {
+        /// The status every method's record gets.
+        status: &'static str,
+        /// Why (the pick failure's message).
+        why: String,
+    },
     /// No feasible grasp (excluded, as in the paper).
     NoGrasp,
 }
@@ -391,16 +397,27 @@ pub fn load_pick(
                 pick: Box::new(p),
                 images,
             },
-            Err(f @ PickFailure::InconsistentScene { .. }) => {
-                LoadedPick::Inconsistent(f.to_string())
-            }
+            Err(f @ PickFailure::InconsistentScene { .. }) => LoadedPick::Blocked {
+                status: "start_in_collision",
+                why: f.to_string(),
+            },
+            Err(f @ PickFailure::TargetCovered { .. }) => LoadedPick::Blocked {
+                status: "target_covered",
+                why: f.to_string(),
+            },
             Err(_) => LoadedPick::NoGrasp,
         },
     )
 }
 
-/// The records of `method` on a scene whose start is inconsistent: `start_in_collision`.
-pub fn inconsistent_records(method: Method, scene_name: &str, seeds: u64) -> Vec<BenchRecord> {
+/// The records of `method` on a scene where no method can start ([`LoadedPick::Blocked`]), all
+/// with `status`.
+pub fn blocked_records(
+    method: Method,
+    scene_name: &str,
+    seeds: u64,
+    status: &str,
+) -> Vec<BenchRecord> {
     let n = if matches!(method, Method::Rrt1s | Method::Rrt10s) {
         seeds.max(1)
     } else {
@@ -415,7 +432,7 @@ pub fn inconsistent_records(method: Method, scene_name: &str, seeds: u64) -> Vec
             } else {
                 0
             },
-            status: "start_in_collision".into(),
+            status: status.into(),
             success: false,
             exact_ok: false,
             compute_s: 0.0,
@@ -423,7 +440,10 @@ pub fn inconsistent_records(method: Method, scene_name: &str, seeds: u64) -> Vec
             max_jerk: None,
             jerk_limited: None,
             time_ratio: None,
-            failed_checks: vec!["inconsistent scene".into()],
+            failed_checks: vec![match status {
+                "target_covered" => "target covered".into(),
+                _ => "inconsistent scene".into(),
+            }],
         })
         .collect()
 }

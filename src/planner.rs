@@ -292,7 +292,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 .box_start_penetration(problem.start(), settings.max_start_penetration)?
             {
                 let detail = format!(
-                    "{} penetrates obstacle {obstacle} ({}) by {depth:.4} m at the start (plain distance, inflated by {} m; more than max_start_penetration = {} m: an inconsistent scene)",
+                    "{} penetrates obstacle {obstacle} ({}) by {depth:.4} m at the start (plain distance, inflated by {} m; more than max_start_penetration = {} m: the height map has a column deep inside the box — a neighbour lies over it, or the scene is inconsistent)",
                     sqp.model().shape_name(shape),
                     sqp.model().env.name(),
                     settings.inflation,

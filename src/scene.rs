@@ -302,6 +302,17 @@ pub enum PickFailure {
         /// Penetration depth, m.
         depth: f64,
     },
+    /// The target box is covered: lifted straight up it meets another box deeper than the scene
+    /// tolerance (exact geometry) — a neighbour lies over part of it. The pick would drag the box
+    /// out from under its neighbour; no collision-free plan exists that lifts it.
+    TargetCovered {
+        /// What the lifted box meets (`box 3`).
+        other: String,
+        /// Deepest penetration while lifting, m.
+        depth: f64,
+        /// The lift at which it is deepest, m.
+        lift: f64,
+    },
     /// No face of the target box has a reachable, collision-free suction grasp.
     NoFeasibleGrasp {
         /// Why each candidate was rejected.
@@ -318,6 +329,10 @@ impl std::fmt::Display for PickFailure {
             PickFailure::InconsistentScene { other, depth } => write!(
                 f,
                 "inconsistent scene: the target box penetrates {other} by {depth:.4} m (exact geometry)"
+            ),
+            PickFailure::TargetCovered { other, depth, lift } => write!(
+                f,
+                "the target box is covered: lifted straight up by {lift:.3} m it penetrates {other} by {depth:.4} m (exact geometry); a neighbour lies over part of it"
             ),
             PickFailure::NoFeasibleGrasp { reasons } => {
                 write!(f, "no feasible grasp: {}", reasons.join("; "))
@@ -385,6 +400,54 @@ pub fn inconsistent_target(
             other: obstacle_name(p.obstacle),
             depth: -p.distance,
         }))
+}
+
+/// Whether the target is covered (see [`PickFailure::TargetCovered`]): the target box, lifted
+/// straight up in 5 mm steps until it is above every other box, penetrates another box deeper
+/// than `tolerance` (exact geometry; the box's own contacts at the start, at most `tolerance` deep
+/// by [`inconsistent_target`], do not count).
+pub fn covered_target(
+    scene: &Scene,
+    target: usize,
+    tolerance: f64,
+) -> Result<Option<PickFailure>, BompError> {
+    const STEP: f64 = 0.005;
+    let exact = ExactBoxScene::new(&scene.boxes, None)
+        .map_err(|e| BompError::invalid("scene", e.to_string()))?;
+    let b = &scene.boxes[target];
+    let low = b
+        .corners()
+        .iter()
+        .map(|p| p.z)
+        .fold(f64::INFINITY, f64::min);
+    let top = scene
+        .boxes
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != target)
+        .flat_map(|(_, o)| o.corners())
+        .map(|p| p.z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let steps = ((top - low) / STEP).ceil().clamp(0.0, 400.0) as usize;
+    let mut worst: Option<PickFailure> = None;
+    let mut deepest = tolerance;
+    for k in 1..=steps {
+        let lift = k as f64 * STEP;
+        let pose = nalgebra::Translation3::new(0.0, 0.0, lift) * b.pose();
+        let q = [bomp_environments::VerifyShape::Cuboid {
+            pose,
+            half_extents: b.half_extents(),
+        }];
+        if let Some(p) = exact.closest(&q, Some(target), -deepest) {
+            deepest = -p.distance;
+            worst = Some(PickFailure::TargetCovered {
+                other: obstacle_name(p.obstacle),
+                depth: deepest,
+                lift,
+            });
+        }
+    }
+    Ok(worst)
 }
 
 /// A readable name of an exact obstacle.
@@ -585,6 +648,13 @@ pub fn prepare_pick_with_images(
                 normal.x, normal.y, normal.z, d
             ));
             continue;
+        }
+        // A grasp that reaches a covered box does not make a pick (checked once a grasp is
+        // found, so that a covered box without a grasp stays "no feasible grasp").
+        if settings.box_model == BoxModel::Cuboid {
+            if let Some(f) = covered_target(scene, target, settings.scene_tolerance)? {
+                return Ok(Err(f));
+            }
         }
         let grasp = GraspRecord {
             box_index: Some(target),

@@ -432,6 +432,47 @@ fn an_inconsistent_scene_names_the_pair_and_the_depth() {
 }
 
 #[test]
+fn a_covered_target_is_named_with_what_covers_it() {
+    let cell = cell();
+    let bin = Bin::default();
+    let (cx, z0) = (bin.center_bottom[0], bin.floor_z());
+    // The target flat on the floor; a small box lies across its +x end, half over it, resting on
+    // the target and on a box beside it (the target's centre, where the suction cup goes, stays
+    // free).
+    let mut boxes = vec![BoxObject::axis_aligned(BIG, [cx, 0.0, z0 + 0.5 * BIG[2]])];
+    boxes.push(BoxObject::axis_aligned(
+        BIG,
+        [cx + BIG[0] + 0.001, 0.0, z0 + 0.5 * BIG[2]],
+    ));
+    boxes.push(BoxObject::axis_aligned(
+        SMALL,
+        [
+            cx + 0.5 * BIG[0],
+            0.0,
+            z0 + BIG[2] + 0.5 * SMALL[2] + 0.0005,
+        ],
+    ));
+    let s = scene(boxes, 0);
+    match prepare_pick(&s, &cell, &PickSettings::default()).unwrap() {
+        Err(f @ PickFailure::TargetCovered { .. }) => {
+            let PickFailure::TargetCovered { other, depth, lift } = &f else {
+                unreachable!()
+            };
+            assert_eq!(other, "box 2");
+            assert!(*depth > 0.005 && *lift > 0.0, "{f}");
+            assert!(f.to_string().contains("covered"), "{f}");
+        }
+        other => panic!("expected a covered target, got {other:?}"),
+    }
+    // Without the box on top, the same target is a pick.
+    let mut s2 = s.clone();
+    s2.boxes.truncate(2);
+    assert!(prepare_pick(&s2, &cell, &PickSettings::default())
+        .unwrap()
+        .is_ok());
+}
+
+#[test]
 fn degenerate_and_non_finite_boxes_are_errors_not_panics() {
     let cell = cell();
     let p = pick(&against_wall(), &cell);

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use super::{progress, write_atomic, WorkcellArg};
 use crate::bench::{
-    inconsistent_records, load_pick, markdown_table, run_method, scene_files, BenchSettings,
-    LoadedPick, Method,
+    blocked_records, load_pick, markdown_table, run_method, scene_files, BenchSettings, LoadedPick,
+    Method,
 };
 use crate::scene::BoxModel;
 use crate::{BompError, Workcell};
@@ -79,7 +79,7 @@ pub(super) fn run(
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let loaded = load_pick(f, &cell, settings.box_model)?;
-        if let LoadedPick::Inconsistent(why) = &loaded {
+        if let LoadedPick::Blocked { why, .. } = &loaded {
             tracing::warn!(scene = %name, "{why}");
         }
         match loaded {
@@ -94,7 +94,10 @@ pub(super) fn run(
                             images,
                         } => run_method(m, &name, scene, pick, images.as_ref(), &cell, &settings)?,
                         _ if m.unavailable().is_some() => Vec::new(),
-                        _ => inconsistent_records(m, &name, settings.seeds),
+                        LoadedPick::Blocked { status, .. } => {
+                            blocked_records(m, &name, settings.seeds, status)
+                        }
+                        LoadedPick::NoGrasp => Vec::new(),
                     };
                     for r in rs {
                         if let (Some(file), Some(p)) = (lines.as_mut(), &args.out) {
