@@ -274,7 +274,7 @@ pub fn run_method(
             let ps = match method {
                 Method::BompT160 => PlannerSettings {
                     retime: false,
-                    fallback_warm_start: false,
+                    lift_seed: crate::sqp::LiftSeed::Off,
                     ..PlannerSettings::default()
                 },
                 Method::BompCold => PlannerSettings {

@@ -51,9 +51,9 @@ pub use error::BompError;
 pub use plan_error::PlanError;
 pub use planner::{
     planner_clarabel_settings, PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial,
-    CLEARANCE_HORIZON,
+    CLEARANCE_HORIZON, CLEARANCE_SAMPLES_PER_SEGMENT,
 };
 pub use problem::{GraspRecord, PlanningProblem};
-pub use sqp::{JacobianMode, PlannerSettings, SearchMode};
+pub use sqp::{JacobianMode, LiftSeed, PlannerSettings, SearchMode};
 pub use trajectory::{LimitUsage, State, Trajectory};
 pub use workcell::{CameraSpec, Dropoff, LoadedWorkcell, Workcell};

@@ -7,7 +7,7 @@ use bomp_robots::Robot;
 use bomp_solvers::QpBackend;
 use serde::Serialize;
 
-use crate::sqp::{PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
+use crate::sqp::{LiftSeed, PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
 use crate::timeopt::t_step_lower_bound;
 use crate::warmstart::{LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter};
 use crate::{PlanError, PlanningProblem, Trajectory};
@@ -27,6 +27,11 @@ pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
 /// The reported clearance is exact below this distance (m) and capped at it above (queries
 /// look no farther, which keeps the final dense check cheap).
 pub const CLEARANCE_HORIZON: f64 = 0.1;
+
+/// Samples per segment of the reported clearance (a metric: every candidate was accepted by the
+/// denser check of [`PlannerSettings::verify_samples_per_segment`] first; looking 0.1 m far at 200
+/// samples per segment took 20–50 ms, a third of a first-feasible plan).
+pub const CLEARANCE_SAMPLES_PER_SEGMENT: usize = 10;
 
 /// How a plan ended. Only `Solved` carries a trajectory that passed every check.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -88,7 +93,9 @@ pub struct PlanMetrics {
     /// Durations tried, in order.
     pub trials: Vec<Trial>,
     /// Smallest distance between the (uninflated) robot shapes and the environment over the
-    /// densely sampled result, start contacts excluded (the obstacles the box started touching), m, capped at [`CLEARANCE_HORIZON`](crate::CLEARANCE_HORIZON) (`None` without a result).
+    /// result sampled [`CLEARANCE_SAMPLES_PER_SEGMENT`] times per segment, start contacts
+    /// excluded (the obstacles the box started touching), m, capped at
+    /// [`CLEARANCE_HORIZON`](crate::CLEARANCE_HORIZON) (`None` without a result).
     pub min_clearance: Option<f64>,
     /// The warm starter's name.
     pub warm_start: String,
@@ -304,7 +311,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             }
             sqp.set_start(problem.start())?;
         }
-        let fallback = if settings.fallback_warm_start {
+        let fallback = if settings.lift_seed != LiftSeed::Off {
             let lift = clearing_lift(sqp.model(), problem.start(), problem.goal())?;
             tracing::debug!(lift, "lift-first seed");
             Some(
@@ -363,9 +370,13 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let first = loop {
             let mut found = None;
             let mut tried_dynamic = false;
-            let seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone()))
+            // (0: the warm start, or the last iterate from it; 1: the lift-first seed.)
+            let mut seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone()))
                 .chain(fallback.iter().map(|f| (1, f.clone())))
                 .collect();
+            if settings.lift_seed == LiftSeed::Before {
+                seeds.reverse();
+            }
             for (which, s) in seeds {
                 let s = s.retimed(t / s.t_step);
                 if tracing::enabled!(tracing::Level::DEBUG) {
@@ -489,11 +500,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         }
         let clearance = sqp
             .model()
-            .dense_check(
-                &best,
-                settings.verify_samples_per_segment,
-                CLEARANCE_HORIZON,
-            )?
+            .dense_check(&best, CLEARANCE_SAMPLES_PER_SEGMENT, CLEARANCE_HORIZON)?
             .min_clearance
             + settings.inflation;
         Ok(finish(

@@ -10,7 +10,7 @@ pub use collision::{
     WorstPair,
 };
 pub use layout::Layout;
-pub use settings::{JacobianMode, PlannerSettings, SearchMode};
+pub use settings::{JacobianMode, LiftSeed, PlannerSettings, SearchMode};
 
 use std::time::Instant;
 
@@ -332,11 +332,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         // A seed that is already collision-free and within the limits (e.g. the lift-first seed
         // out of a tight pocket) is the first feasible trajectory itself: the SQP's first step
         // could only leave it.
-        if stop_when_feasible
-            && lin.min_margin() >= 0.0
-            && (init.dynamics_residual() < 1e-9)
-            && self.verify(init)?
-        {
+        if stop_when_feasible && lin.min_margin() >= 0.0 && self.accepts_as_is(init)? {
             return Ok(SqpOutcome::Feasible(init.clone()));
         }
         let mut feasible_x: Option<Vec<f64>> = None;
@@ -478,6 +474,23 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             min_distance: lin.min_distance(),
             min_margin: min_distance,
         })
+    }
+
+    /// Whether `traj` is already a feasible trajectory of this problem as it stands: dynamically
+    /// consistent, and accepted by a coarse collision check (10 samples per segment, ~1 ms) and
+    /// then by [`Sqp::verify`]. The first-feasible search asks this of every seed before it runs
+    /// the SQP on any (a lift-first seed out of a tight pocket often is one).
+    pub fn accepts_as_is(&self, traj: &Trajectory) -> Result<bool, PlanError> {
+        if traj.dof != self.layout.n
+            || traj.horizon() != self.layout.h
+            || traj.dynamics_residual() >= 1e-9
+        {
+            return Ok(false);
+        }
+        if self.model.dense_check(traj, 10, 1e-3)?.min_margin < 0.0 {
+            return Ok(false);
+        }
+        self.verify(traj)
     }
 
     /// Dense check of a candidate: limits in continuous time, endpoint error, collisions at

@@ -28,6 +28,25 @@ pub enum SearchMode {
     Optimal,
 }
 
+/// Where the lift-first seed ([`LiftWarmStart`](crate::warmstart::LiftWarmStart): the tip
+/// straight up until the box clears the bin, then to the goal) goes among the seeds the SQP is
+/// run from at each duration.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LiftSeed {
+    /// Only the warm start (the paper's pure cold start).
+    Off,
+    /// After the warm start, when the SQP from it fails at a duration: for warm starters that
+    /// are usually better than a lift (a learned one).
+    After,
+    /// Before the warm start (default): the SQP from the lift finds a first feasible trajectory
+    /// in fewer steps than from a straight line, and a better one — measured on 211 generated
+    /// picks (`docs/results/exact-box/README.md`): first-feasible compute median 0.056 s instead
+    /// of 0.087 s, execution 1.96 s instead of 2.52 s.
+    #[default]
+    Before,
+}
+
 /// Settings of the SQP and the time search. Defaults are the paper's values where it gives them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -98,10 +117,9 @@ pub struct PlannerSettings {
     /// Retime each collision-free solution to saturate the limits (keeps the path; default: true;
     /// false gives the paper's fixed-duration BOMP-t160ms ablation).
     pub retime: bool,
-    /// When the warm start fails at a duration, also try a [`LiftWarmStart`](crate::warmstart::LiftWarmStart)
-    /// seed (tip straight up, then to the goal) before growing the duration (default: true;
-    /// false gives the paper's pure linear cold start).
-    pub fallback_warm_start: bool,
+    /// Where the lift-first seed goes among the seeds (default: before the warm start; `off`
+    /// gives the paper's pure linear cold start).
+    pub lift_seed: LiftSeed,
     /// Largest segment duration the search tries when the warm start's fails, s (default: 0.4).
     pub max_t_step: f64,
     /// Bisection stops when the bracket is narrower than this, s (default: 0.001).
@@ -139,7 +157,7 @@ impl Default for PlannerSettings {
             fd_step: 1e-6,
             mode: SearchMode::FirstFeasible,
             retime: true,
-            fallback_warm_start: true,
+            lift_seed: LiftSeed::Before,
             max_t_step: 0.4,
             time_tolerance: 0.001,
             time_limit: 30.0,
