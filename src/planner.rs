@@ -312,17 +312,13 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             sqp.set_start(problem.start())?;
         }
         let fallback = if settings.lift_seed != LiftSeed::Off {
-            let lift = clearing_lift(sqp.model(), problem.start(), problem.goal())?;
-            tracing::debug!(lift, "lift-first seed");
-            Some(
-                LiftWarmStart {
-                    t_step: init.t_step,
-                    lift,
-                    ..LiftWarmStart::default()
-                }
-                .warm_start(&req)?
-                .trajectory,
-            )
+            let lift = lift_seed_for(sqp.model(), init.t_step, problem.start(), problem.goal())?;
+            tracing::debug!(
+                lift = lift.lift,
+                keep_orientation = lift.keep_orientation,
+                "lift-first seed"
+            );
+            Some(lift.warm_start(&req)?.trajectory)
         } else {
             None
         };
@@ -516,16 +512,16 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
 /// How high the lift-first seed raises the tip: the lowest lift (in 5 cm steps, up to 1 m) at
 /// which every shape is farther than the activation distance from everything, both at the top
 /// and along the straight joint-space line from there to the goal (20 samples), plus 5 cm; so
-/// the seed's move to the goal passes above the bin's walls. [`LiftWarmStart`]'s default when no
-/// lift clears.
+/// the seed's move to the goal passes above the bin's walls. `None` when no lift clears (e.g. a
+/// lift at a fixed orientation that leaves the arm's reach near the far wall).
 fn clearing_lift<R: Robot, E: CollisionEnv + ?Sized>(
     model: &crate::sqp::CollisionModel<'_, R, E>,
+    seed: &LiftWarmStart,
     q0: &[f64],
     goal: &[f64],
-) -> Result<f64, PlanError> {
+) -> Result<Option<f64>, PlanError> {
     const STEP: f64 = 0.05;
     const SAMPLES: usize = 20;
-    let seed = LiftWarmStart::default();
     let limits = model.robot.limits();
     let mut q = q0.to_vec();
     let mut p = vec![0.0; q0.len()];
@@ -543,9 +539,34 @@ fn clearing_lift<R: Robot, E: CollisionEnv + ?Sized>(
                 continue 'lift;
             }
         }
-        return Ok(k as f64 * STEP + STEP);
+        return Ok(Some(k as f64 * STEP + STEP));
     }
-    Ok(seed.lift)
+    Ok(None)
+}
+
+/// The lift-first seed's parameters: the clearing lift at a fixed orientation, else with the
+/// wrist free to pitch, else the default 0.4 m at a fixed orientation.
+fn lift_seed_for<R: Robot, E: CollisionEnv + ?Sized>(
+    model: &crate::sqp::CollisionModel<'_, R, E>,
+    t_step: f64,
+    q0: &[f64],
+    goal: &[f64],
+) -> Result<LiftWarmStart, PlanError> {
+    let fixed = LiftWarmStart {
+        t_step,
+        ..LiftWarmStart::default()
+    };
+    if let Some(lift) = clearing_lift(model, &fixed, q0, goal)? {
+        return Ok(LiftWarmStart { lift, ..fixed });
+    }
+    let pitching = LiftWarmStart {
+        keep_orientation: false,
+        ..fixed
+    };
+    if let Some(lift) = clearing_lift(model, &pitching, q0, goal)? {
+        return Ok(LiftWarmStart { lift, ..pitching });
+    }
+    Ok(fixed)
 }
 
 fn sqp_limits<R: Robot>(r: &R) -> &bomp_robots::JointLimits {

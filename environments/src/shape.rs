@@ -316,7 +316,11 @@ impl BoxColumnQuery {
             rt,
             o,
             h: b.half_extents,
-            u: rt * Vector3::z(),
+            // Components below 1e-9 are set to zero, so that the breakpoints (which skip an axis
+            // the line runs parallel to) and the pieces (which use `u`) agree: a settled box's
+            // quaternion carries 1e-13-level tilt, and an axis kept in one and dropped in the
+            // other made the move-up lift of a flat box wrong by the rounding radius.
+            u: (rt * Vector3::z()).map(|x| if x.abs() < 1e-9 { 0.0 } else { x }),
             z_min: o.z - half_widths.z,
             z_max: o.z + half_widths.z,
             half_widths,
@@ -600,6 +604,38 @@ mod tests {
         assert!((hit.distance - (0.05 - 0.015)).abs() < 1e-12);
         assert!((hit.gradient + Vector3::x()).norm() < 1e-12);
         assert!(q.column(0.15, 0.0, -1.0, 0.0, 0.015, 0.03).is_none());
+    }
+
+    #[test]
+    fn nearly_flat_box_with_its_bottom_just_below_a_column_top() {
+        // A settled box upside down, its bottom 1 mm below the floor-level column top, with
+        // rounding-level tilt (a scene's quaternion): the lift is the depth plus the radii.
+        for tilt in [0.0, 5.3e-13, 1e-9, 1e-6] {
+            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                -1.35e-13,
+                0.8213519461529172,
+                0.5704217567298916,
+                tilt,
+            ));
+            let b = bx(
+                rot,
+                [0.70042, -0.22969, -0.71291],
+                [0.1143, 0.0762, 0.0381],
+                0.01,
+            );
+            let q = BoxColumnQuery::new(&b);
+            let hit = q
+                .column(0.6718, -0.1723, -1.75, -0.75, 0.016, 0.05)
+                .unwrap();
+            let depth = -0.75 - q.z_min;
+            assert!(hit.move_up, "{tilt}: {hit:?}");
+            assert!(
+                (hit.distance + depth + 0.026).abs() < 1e-6,
+                "tilt {tilt}: {} vs {}",
+                hit.distance,
+                -(depth + 0.026)
+            );
+        }
     }
 
     #[test]

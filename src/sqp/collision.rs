@@ -105,10 +105,16 @@ pub struct StartContact {
     pub obstacle: usize,
     /// Inflated signed distance at the start, m.
     pub distance: f64,
-    /// Inflated plain (Euclidean, no move-up) signed distance at the start, m; `None` for a pure
-    /// support of the box ([`Contact::support`]), where only the move-up depth is kept from
+    /// Inflated plain (Euclidean, no move-up) signed distance at the start, m, when it is judged
+    /// while the pair stays under the move-up rule; `None` for a pure support of the box
+    /// ([`Contact::support`]) that starts under it, where only the move-up depth is kept from
     /// growing (the box may slide on what it rests on).
     pub plain: Option<f64>,
+    /// The plain distance at the start in every case, m: a pair that started under the move-up
+    /// rule and has left it (the box moved off the column, or above its top region) is judged by
+    /// its plain distance from this floor instead of its move-up depth, whose value jumps at the
+    /// switch (by up to the inflation).
+    pub plain_start: f64,
     /// Whether the obstacle is a neighbour of a box shape (not a pure support, not a wall): while
     /// such a pair is still in contact, the box lifts straight up (see
     /// [`CollisionModel::with_start`]).
@@ -138,6 +144,22 @@ pub struct PairRule {
     /// False for a start contact that began beside its obstacle: its `distance` is not judged
     /// (only its plain distance), see [`StartContact::move_up`].
     pub judge_distance: bool,
+    /// For a start contact that began under the move-up rule: `(floor, cost)` of its plain
+    /// distance once the current contact has left the move-up rule, when its `distance` is no
+    /// longer judged (see [`StartContact::plain_start`]).
+    pub off_column: Option<(f64, f64)>,
+}
+
+impl PairRule {
+    /// Whether `distance` is judged for the current contact `c`, and the `(floor, cost)` of its
+    /// plain distance if that is judged.
+    #[inline]
+    pub fn terms(&self, c: &Contact) -> (bool, Option<(f64, f64)>) {
+        match self.off_column {
+            Some(fc) if !c.move_up => (false, Some(fc)),
+            _ => (self.judge_distance, self.plain_floor.zip(self.plain_cost)),
+        }
+    }
 }
 
 /// One contact of one of the robot's shapes.
@@ -477,6 +499,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     plain_cost: s.plain.map(cost),
                     neighbour: s.neighbour,
                     judge_distance: s.move_up || s.plain.is_none(),
+                    off_column: s
+                        .move_up
+                        .then(|| (accept(s.plain_start), cost(s.plain_start))),
                 }
             }
             Err(_) => PairRule {
@@ -486,6 +511,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 plain_cost: None,
                 neighbour: false,
                 judge_distance: true,
+                off_column: None,
             },
         }
     }
@@ -505,12 +531,13 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         c: &Contact,
         pose_world_link: &Isometry3<f64>,
     ) -> f64 {
-        let mut m = if r.judge_distance {
+        let (judge_distance, plain) = r.terms(c);
+        let mut m = if judge_distance {
             c.distance - r.accept
         } else {
             f64::INFINITY
         };
-        if let Some(f) = r.plain_floor {
+        if let Some((f, _)) = plain {
             m = m.min(c.plain - f);
         }
         if r.neighbour && !self.lift_points.is_empty() {
@@ -634,7 +661,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 shape: c.shape,
                 obstacle: c.contact.obstacle,
                 distance: c.contact.distance,
-                plain: (!c.contact.support).then_some(c.contact.plain),
+                // A pure support is judged by its move-up depth only (the box may slide on it),
+                // unless it started beside the box: then, like any pair that started beside,
+                // by its plain distance (its move-up depth would jump when the box moves over it).
+                plain: (!c.contact.support || !c.contact.move_up).then_some(c.contact.plain),
+                plain_start: c.contact.plain,
                 neighbour: c.shape >= self.capsules.len() && !c.contact.support && !c.contact.wall,
                 move_up: c.contact.move_up,
             })
@@ -730,10 +761,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     min_margin = min_margin.min(self.margin_under(&rule, si, c, pose_link));
                     // The distance term and, for start contacts, the plain-distance term.
                     lifting |= rule.neighbour;
-                    if rule.judge_distance {
+                    let (judge_distance, plain) = rule.terms(c);
+                    if judge_distance {
                         terms.push((rule.cost - c.distance, c.point, c.gradient));
                     }
-                    if let Some(f) = rule.plain_cost {
+                    if let Some((_, f)) = plain {
                         terms.push((f - c.plain, c.plain_point, c.plain_gradient));
                     }
                 }

@@ -94,6 +94,11 @@ pub struct LiftWarmStart {
     /// Fraction of the segments spent lifting (default: 0.45: short, nearly straight steps, so the
     /// dynamically consistent fit stays within a millimetre of the vertical line).
     pub lift_fraction: f64,
+    /// Keep the tool's orientation while lifting (default: true). When false only the tip point
+    /// moves straight up and the wrist may pitch: near the far wall of a deep bin a lift at a
+    /// fixed orientation can leave the arm's reach, a pitching one need not (the paper's remark on
+    /// Up-Over-Down).
+    pub keep_orientation: bool,
 }
 
 impl Default for LiftWarmStart {
@@ -102,6 +107,7 @@ impl Default for LiftWarmStart {
             t_step: 0.160,
             lift: 0.4,
             lift_fraction: 0.45,
+            keep_orientation: true,
         }
     }
 }
@@ -109,7 +115,8 @@ impl Default for LiftWarmStart {
 impl LiftWarmStart {
     /// The configuration after raising the tip link of `robot` by `dz` from `q0` without turning
     /// it (two points of the tip frame, 0.3 m apart along its z axis, both move straight up;
-    /// damped least squares on their stacked point Jacobians), clamped to the limits.
+    /// damped least squares on their stacked point Jacobians), clamped to the limits; with
+    /// [`LiftWarmStart::keep_orientation`] off only the tip point is constrained.
     pub fn lifted(
         &self,
         robot: &dyn Robot,
@@ -132,9 +139,14 @@ impl LiftWarmStart {
         let (a0, b0) = points(q0)?;
         let up = Vector3::z() * dz;
         let (ta, tb) = (a0 + up, b0 + up);
+        // Two points (orientation kept) or the tip point alone (the wrist may pitch).
+        let rows = if self.keep_orientation { 6 } else { 3 };
         for _ in 0..100 {
             let (a, b) = points(&q)?;
-            let e = DVector::from_iterator(6, (ta - a).iter().chain((tb - b).iter()).copied());
+            let e = DVector::from_iterator(
+                rows,
+                (ta - a).iter().chain((tb - b).iter()).take(rows).copied(),
+            );
             if e.norm() < 1e-5 {
                 break;
             }
@@ -145,8 +157,8 @@ impl LiftWarmStart {
             };
             robot.point_jacobian(&q, tip, &a, &mut ja).map_err(err)?;
             robot.point_jacobian(&q, tip, &b, &mut jb).map_err(err)?;
-            let j = DMatrix::from_fn(6, n, |r, c| if r < 3 { ja[c][r] } else { jb[c][r - 3] });
-            let jjt = &j * j.transpose() + DMatrix::identity(6, 6) * 1e-4;
+            let j = DMatrix::from_fn(rows, n, |r, c| if r < 3 { ja[c][r] } else { jb[c][r - 3] });
+            let jjt = &j * j.transpose() + DMatrix::identity(rows, rows) * 1e-4;
             let Some(chol) = jjt.cholesky() else { break };
             let dq = j.transpose() * chol.solve(&e);
             for i in 0..n {
