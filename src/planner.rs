@@ -318,9 +318,18 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 keep_orientation = lift.keep_orientation,
                 "lift-first seed"
             );
-            Some(lift.warm_start(&req)?.trajectory)
+            // Two splits of the knots: at most half lifting (more segments for the move to the
+            // goal), and, tried last, at most three quarters (a straighter lift).
+            let long = LiftWarmStart {
+                max_lift_fraction: 0.75,
+                ..lift
+            };
+            vec![
+                lift.warm_start(&req)?.trajectory,
+                long.warm_start(&req)?.trajectory,
+            ]
         } else {
-            None
+            Vec::new()
         };
         let goal_contacts = sqp.model().config_contacts(problem.goal(), 0.0)?;
         if let Some(c) = goal_contacts
@@ -366,12 +375,19 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let first = loop {
             let mut found = None;
             let mut tried_dynamic = false;
-            // (0: the warm start, or the last iterate from it; 1: the lift-first seed.)
+            // (0: the warm start, or the last iterate from it; 1, 2: the lift-first seeds, the
+            // first of them before the warm start with `LiftSeed::Before`.)
             let mut seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone()))
-                .chain(fallback.iter().map(|f| (1, f.clone())))
+                .chain(
+                    fallback
+                        .iter()
+                        .cloned()
+                        .enumerate()
+                        .map(|(i, f)| (i + 1, f)),
+                )
                 .collect();
-            if settings.lift_seed == LiftSeed::Before {
-                seeds.reverse();
+            if settings.lift_seed == LiftSeed::Before && seeds.len() > 1 {
+                seeds.swap(0, 1);
             }
             for (which, s) in seeds {
                 let s = s.retimed(t / s.t_step);

@@ -99,6 +99,10 @@ pub struct LiftWarmStart {
     /// fixed orientation can leave the arm's reach, a pitching one need not (the paper's remark on
     /// Up-Over-Down).
     pub keep_orientation: bool,
+    /// Largest fraction of the segments a higher lift may take (default: 0.5). A lift higher
+    /// than the default takes proportionally more knots, up to this: more knots keep the lift
+    /// straighter, fewer leave more segments for the move to the goal (within the limits).
+    pub max_lift_fraction: f64,
 }
 
 impl Default for LiftWarmStart {
@@ -108,6 +112,7 @@ impl Default for LiftWarmStart {
             lift: 0.4,
             lift_fraction: 0.45,
             keep_orientation: true,
+            max_lift_fraction: 0.5,
         }
     }
 }
@@ -178,19 +183,31 @@ impl WarmStarter for LiftWarmStart {
             && self.t_step > 0.0
             && self.lift.is_finite()
             && self.lift_fraction > 0.0
-            && self.lift_fraction < 1.0)
+            && self.lift_fraction < 1.0
+            && self.max_lift_fraction > 0.0
+            && self.max_lift_fraction < 1.0)
         {
             return Err(PlanError::Invalid {
                 what: "warm start".into(),
-                message: "t_step and lift must be positive, lift_fraction in (0, 1)".into(),
+                message:
+                    "t_step and lift must be positive, lift_fraction and max_lift_fraction in (0, 1)"
+                        .into(),
             });
         }
         let n = r.start.len();
         let h = r.horizon;
-        // A lift higher than the default takes proportionally more knots (at most all but 4), so
-        // that each lifting step stays as short as the default's.
-        let fraction = self.lift_fraction * (self.lift / Self::default().lift).max(1.0);
-        let k = ((h as f64 * fraction).round() as usize).clamp(1, h.saturating_sub(4).max(1));
+        if h < 2 {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: format!("horizon {h}: a lift and a move need at least 2 segments"),
+            });
+        }
+        // A lift higher than the default takes proportionally more knots, up to
+        // `max_lift_fraction` of them (so that each lifting step stays short, and the move to
+        // the goal keeps enough segments to stay within the limits).
+        let fraction = (self.lift_fraction * (self.lift / Self::default().lift).max(1.0))
+            .min(self.lift_fraction.max(self.max_lift_fraction));
+        let k = ((h as f64 * fraction).round() as usize).clamp(1, h - 1);
         let mut q = Vec::with_capacity((h + 1) * n);
         let mut prev = r.start.to_vec();
         q.extend_from_slice(&prev);
