@@ -390,6 +390,54 @@ fn infeasible_when_a_wall_separates_start_and_goal() {
         report.metrics
     );
     assert!(report.trajectory.is_none());
+    // The report says what kept the closest iterate from being accepted.
+    let detail = report
+        .detail
+        .expect("an infeasible plan names its worst pair");
+    assert!(
+        detail.contains("closest iterate")
+            && detail.contains("wall obstacle")
+            && detail.contains("margin -"),
+        "{detail}"
+    );
+}
+
+#[test]
+fn the_lift_seed_refuses_a_horizon_too_short_for_a_lift_and_a_move() {
+    use bomp::warmstart::{LiftWarmStart, WarmStartRequest, WarmStarter};
+    let robot = Ur5::new();
+    let q0 = vec![0.0, -1.2, 1.2, -1.57, -1.57, 0.0];
+    let req = WarmStartRequest {
+        start: &q0,
+        goal: &q0,
+        horizon: 1,
+        limits: robot.limits(),
+        robot: &robot,
+    };
+    let err = LiftWarmStart::default().warm_start(&req).unwrap_err();
+    assert!(err.to_string().contains("horizon 1"), "{err}");
+    let bad = LiftWarmStart {
+        max_lift_fraction: 1.5,
+        ..LiftWarmStart::default()
+    };
+    let req = WarmStartRequest { horizon: 16, ..req };
+    assert!(bad.warm_start(&req).is_err());
+    // A valid request gives H segments that start and end where asked, at rest.
+    let t = LiftWarmStart::default()
+        .warm_start(&req)
+        .unwrap()
+        .trajectory;
+    assert_eq!(t.horizon(), 16);
+    assert!(t
+        .q_at(0)
+        .iter()
+        .zip(&q0)
+        .all(|(a, b)| (a - b).abs() < 1e-12));
+    assert!(t
+        .q_at(16)
+        .iter()
+        .zip(&q0)
+        .all(|(a, b)| (a - b).abs() < 1e-9));
 }
 
 #[test]
