@@ -32,6 +32,7 @@
 pub mod baselines;
 pub mod bench;
 pub mod cli;
+pub mod dataset;
 mod error;
 mod plan_error;
 mod planner;

@@ -68,6 +68,23 @@ impl Default for ScenegenSettings {
 }
 
 impl ScenegenSettings {
+    /// Settings from a JSON file (fields of `ScenegenSettings`; missing ones keep their
+    /// defaults), or the defaults when `path` is `None`.
+    pub fn from_json_file(path: Option<&std::path::Path>) -> Result<Self, BompError> {
+        let Some(p) = path else {
+            return Ok(Self::default());
+        };
+        let text = std::fs::read_to_string(p).map_err(|source| BompError::Io {
+            action: "read",
+            path: p.to_path_buf(),
+            source,
+        })?;
+        serde_json::from_str::<ScenegenSettings>(&text).map_err(|e| BompError::Parse {
+            path: p.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+
     /// Checks the drop and depth settings and the grid size.
     pub fn validate(&self) -> Result<(), BompError> {
         self.drop

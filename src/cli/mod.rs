@@ -1,6 +1,7 @@
 //! The `bomp` command line: one file per subcommand; enums are matched here, once.
 
 mod bench;
+mod dataset;
 mod demo;
 mod fk;
 mod ik;
@@ -68,6 +69,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Plan one pick on a generated bin and write the scene and trajectory.
     Demo(demo::DemoArgs),
+    /// Training records for the learned warm start: generate (sharded, resumable) or inspect.
+    Dataset(dataset::DatasetArgs),
     /// Plan a scene's pick and write the trajectory file.
     Plan(plan::PlanArgs),
     /// Check a trajectory file against its scene: dynamics, limits, endpoints, collisions.
@@ -94,6 +97,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
     match cli.command {
         Command::Bench(args) => bench::run(args, quiet, out),
         Command::Demo(args) => demo::run(args, out),
+        Command::Dataset(args) => dataset::run(args, quiet, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
         Command::Verify(args) => verify::run(args, out),

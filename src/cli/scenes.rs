@@ -167,20 +167,7 @@ fn generate(
     out: &mut dyn std::io::Write,
 ) -> Result<(), BompError> {
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
-    let mut settings = match &args.settings {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|source| BompError::Io {
-                action: "read",
-                path: p.clone(),
-                source,
-            })?;
-            serde_json::from_str::<ScenegenSettings>(&text).map_err(|e| BompError::Parse {
-                path: p.clone(),
-                message: e.to_string(),
-            })?
-        }
-        None => ScenegenSettings::default(),
-    };
+    let mut settings = ScenegenSettings::from_json_file(args.settings.as_deref())?;
     if args.full_bins {
         settings.full_bins_only = true;
     }
