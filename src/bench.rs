@@ -33,6 +33,10 @@ pub enum Method {
     BompT160,
     /// The paper's BOMP-cold: bisection on the duration to 1 ms.
     BompCold,
+    /// First feasible from the ruckig start (`t_step` from the jerk-limited rest-to-rest bound
+    /// times a fitted factor, lift-first seeds at that duration): the non-learned start the
+    /// learned one must beat.
+    BompRuckig,
     /// Up-Over-Down + time-optimal parameterization.
     Uod,
     /// Parallel RRT* with a 1 s budget + time-optimal parameterization (3 seeds).
@@ -45,7 +49,7 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Rrt1s,
         Method::Rrt10s,
         Method::Uod,
@@ -54,6 +58,7 @@ impl Method {
         Method::BompCold,
         Method::BompT160,
         Method::BompFf,
+        Method::BompRuckig,
     ];
 
     /// The command-line name.
@@ -64,6 +69,7 @@ impl Method {
             Method::BompFf => "bomp-ff",
             Method::BompT160 => "bomp-t160",
             Method::BompCold => "bomp-cold",
+            Method::BompRuckig => "bomp-ruckig",
             Method::Uod => "uod",
             Method::Rrt1s => "rrt-1s",
             Method::Rrt10s => "rrt-10s",
@@ -267,7 +273,7 @@ pub fn run_method(
     };
     match method {
         Method::Bomp | Method::BompNh => {}
-        Method::BompFf | Method::BompT160 | Method::BompCold => {
+        Method::BompFf | Method::BompT160 | Method::BompCold | Method::BompRuckig => {
             let problem = pick
                 .problem(robot)
                 .map_err(|e| BompError::invalid("problem", e.to_string()))?;
@@ -290,7 +296,11 @@ pub fn run_method(
                 bomp_solvers::ClarabelBackend::new(planner_clarabel_settings()),
             )
             .with_settings(ps)
-            .with_warm_starter(Box::new(LinearWarmStart::default()));
+            .with_warm_starter(if method == Method::BompRuckig {
+                Box::new(crate::warmstart::RuckigWarmStart::default())
+            } else {
+                Box::new(LinearWarmStart::default())
+            });
             let report = planner
                 .plan(&problem)
                 .map_err(|e| BompError::invalid("plan", e.to_string()))?;

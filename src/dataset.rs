@@ -767,10 +767,19 @@ pub struct Inspection {
     pub heightmap: [f64; 3],
     /// Largest |knot velocity| (rad/s) over the records.
     pub max_speed: f64,
+    /// Optimal `t_step` over the jerk-limited rest-to-rest bound of the slowest joint
+    /// ([`t_step_lower_bound`](crate::timeopt::t_step_lower_bound)): min, median, max; `None`
+    /// without the limits. Its median is [`RuckigWarmStart`](crate::warmstart::RuckigWarmStart)'s
+    /// fitted factor.
+    pub bound_ratio: Option<[f64; 3]>,
 }
 
-/// Reads every chunk of `dir` (an unreadable one is an error naming it).
-pub fn inspect(dir: &Path) -> Result<Inspection, BompError> {
+/// Reads every chunk of `dir` (an unreadable one is an error naming it); with `limits` (the
+/// dataset's workcell's) also the ratio of the optimal `t_step` to its bound.
+pub fn inspect(
+    dir: &Path,
+    limits: Option<&bomp_robots::JointLimits>,
+) -> Result<Inspection, BompError> {
     let m = read_manifest(dir)?;
     let expected = m.count.div_ceil(m.chunk.max(1));
     let mut ins = Inspection {
@@ -782,7 +791,9 @@ pub fn inspect(dir: &Path) -> Result<Inspection, BompError> {
         t_step: [f64::INFINITY, 0.0, f64::NEG_INFINITY],
         heightmap: [f64::INFINITY, 0.0, f64::NEG_INFINITY],
         max_speed: 0.0,
+        bound_ratio: None,
     };
+    let mut ratios = Vec::new();
     let (mut n, mut cells) = (0usize, 0usize);
     for c in 0..expected {
         let p = chunk_path(dir, c);
@@ -807,9 +818,23 @@ pub fn inspect(dir: &Path) -> Result<Inspection, BompError> {
                 ins.heightmap[2] = ins.heightmap[2].max(h);
             }
             ins.max_speed = r.v.iter().fold(ins.max_speed, |s, v| s.max(v.abs()));
+            if let Some(l) = limits {
+                let b = crate::timeopt::t_step_lower_bound(&r.start_q, &r.goal_q, l, m.horizon);
+                if b > 0.0 && r.start_q.len() == l.velocity.len() {
+                    ratios.push(r.t_step / b);
+                }
+            }
         }
     }
     ins.t_step[1] /= n.max(1) as f64;
+    if !ratios.is_empty() {
+        ratios.sort_by(f64::total_cmp);
+        ins.bound_ratio = Some([
+            ratios[0],
+            ratios[ratios.len() / 2],
+            ratios[ratios.len() - 1],
+        ]);
+    }
     ins.heightmap[1] /= cells.max(1) as f64;
     Ok(ins)
 }

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use bomp::dataset::{chunk_path, generate, inspect, read_manifest, DatasetSettings, Shard};
 use bomp::Workcell;
+use bomp_robots::Robot;
 
 fn cell() -> bomp::LoadedWorkcell {
     Workcell::default().load(std::path::Path::new(".")).unwrap()
@@ -99,8 +100,14 @@ fn one_shard_or_three_make_the_same_records_and_a_killed_run_resumes() {
         assert_eq!(bytes(&one, c), bytes(&three, c), "chunk {c}");
     }
     // The records read back: indices in order, finite targets that start at rest.
-    let ins = inspect(&one).unwrap();
+    let ins = inspect(&one, Some(cell.robot.limits())).unwrap();
     assert_eq!((ins.chunks_present, ins.attempted), (3, 6));
+    // Optimal durations are never below the jerk-limited bound.
+    let [lo, mid, hi] = ins.bound_ratio.unwrap();
+    assert!(
+        lo >= 1.0 - 1e-9 && lo <= mid && mid <= hi,
+        "{lo} {mid} {hi}"
+    );
     assert_eq!(ins.outcomes.get("stored").copied().unwrap_or(0), stored);
     let m = read_manifest(&one).unwrap();
     let ch = bomp::dataset::read_chunk(&chunk_path(&one, 0), &m).unwrap();
@@ -119,7 +126,7 @@ fn one_shard_or_three_make_the_same_records_and_a_killed_run_resumes() {
     let want2 = bytes(&one, 2);
     std::fs::remove_file(chunk_path(&one, 1)).unwrap();
     std::fs::write(chunk_path(&one, 2), &want2[..want2.len() / 2]).unwrap();
-    let e = inspect(&one).unwrap_err().to_string();
+    let e = inspect(&one, None).unwrap_err().to_string();
     assert!(e.contains("chunk-000002"), "{e}");
     let again = generate(&cell, &s, Shard::ALL, &one, &quiet).unwrap();
     assert_eq!((again.made, again.skipped), (2, 1));

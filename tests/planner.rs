@@ -606,3 +606,35 @@ fn analytic_and_finite_difference_jacobians_agree() {
         kinks.get()
     );
 }
+
+#[test]
+fn the_ruckig_start_scales_the_jerk_limited_bound() {
+    use bomp::warmstart::{RuckigWarmStart, WarmStartRequest, WarmStarter};
+    let robot = Ur5::new();
+    let q0 = vec![0.0, -1.2, 1.2, -1.57, -1.57, 0.0];
+    let q1 = vec![1.5, -1.0, 1.0, -1.57, -1.57, 0.3];
+    let req = WarmStartRequest {
+        start: &q0,
+        goal: &q1,
+        horizon: 16,
+        limits: robot.limits(),
+        robot: &robot,
+    };
+    let bound = t_step_lower_bound(&q0, &q1, robot.limits(), 16);
+    let w = RuckigWarmStart::default();
+    assert_eq!(w.name(), "ruckig");
+    let t = w.warm_start(&req).unwrap().trajectory;
+    assert!((t.t_step - RuckigWarmStart::FITTED_FACTOR * bound).abs() < 1e-12);
+    assert!(t
+        .q_at(16)
+        .iter()
+        .zip(&q1)
+        .all(|(a, b)| (a - b).abs() < 1e-12));
+    // Nearly no motion: the floor applies.
+    let req0 = WarmStartRequest { goal: &q0, ..req };
+    assert_eq!(w.warm_start(&req0).unwrap().trajectory.t_step, w.min_t_step);
+    for bad in [0.0, -1.0, f64::NAN] {
+        let b = RuckigWarmStart { factor: bad, ..w };
+        assert!(b.warm_start(&req).is_err(), "factor {bad}");
+    }
+}

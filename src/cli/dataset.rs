@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use super::{progress, WorkcellArg};
 use crate::dataset::{generate, inspect, DatasetSettings, Shard, DEFAULT_CHUNK};
 use crate::scenegen::ScenegenSettings;
+use bomp_robots::Robot;
+
 use crate::{BompError, Workcell};
 
 /// Arguments of `bomp dataset`.
@@ -63,6 +65,8 @@ pub struct GenerateArgs {
 pub struct InspectArgs {
     /// The dataset folder.
     pub dir: PathBuf,
+    #[command(flatten)]
+    workcell: WorkcellArg,
 }
 
 pub(super) fn run(
@@ -141,7 +145,12 @@ pub(super) fn run(
             w(out, format!("wrote      {}", a.out.display()))
         }
         DatasetCommand::Inspect(a) => {
-            let i = inspect(&a.dir)?;
+            let cell = Workcell::load_optional(a.workcell.workcell.as_deref())?;
+            let m0 = crate::dataset::read_manifest(&a.dir)?;
+            let probe = crate::dataset::manifest(&cell, &DatasetSettings::new(m0.count, m0.seed))?;
+            // The duration ratio needs the dataset's own limits: only with its workcell.
+            let limits = (probe.workcell_digest == m0.workcell_digest).then(|| cell.robot.limits());
+            let i = inspect(&a.dir, limits)?;
             let m = &i.manifest;
             w(
                 out,
@@ -182,6 +191,19 @@ pub(super) fn run(
                     ),
                 )?;
                 w(out, format!("max |v|    {:.3} rad/s", i.max_speed))?;
+                match i.bound_ratio {
+                    Some([lo, mid, hi]) => w(
+                        out,
+                        format!(
+                            "t_step / jerk-limited bound  min {lo:.3} median {mid:.3} max {hi:.3} (the ruckig start's factor is the median)"
+                        ),
+                    )?,
+                    None => w(
+                        out,
+                        "t_step / bound  not computed: give the dataset's workcell (--workcell)"
+                            .into(),
+                    )?,
+                }
             }
             Ok(())
         }

@@ -49,8 +49,20 @@ pub struct PlanArgs {
     /// contacts that may only separate), or the paper's bounding capsules (the ablation).
     #[arg(long, value_enum, default_value_t = BoxModelArg::Cuboid)]
     pub box_model: BoxModelArg,
+    /// The warm start the SQP starts from (the lift-first seeds are tried at its duration too).
+    #[arg(long, value_enum, default_value_t = WarmStartArg::Linear)]
+    pub warm_start: WarmStartArg,
     #[command(flatten)]
     workcell: WorkcellArg,
+}
+
+/// `--warm-start`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum WarmStartArg {
+    /// Straight line at 160 ms per segment (the paper's cold start).
+    Linear,
+    /// `t_step` from the jerk-limited rest-to-rest bound times a fitted factor.
+    Ruckig,
 }
 
 /// `--box-model`.
@@ -95,9 +107,14 @@ fn plan_with<Q: QpBackend>(
     problem: &PlanningProblem,
     settings: PlannerSettings,
     backend: Q,
+    warm_start: WarmStartArg,
 ) -> Result<PlanReport, BompError> {
-    let mut planner =
-        Planner::new(cell.robot.clone(), pick.env.clone(), backend).with_settings(settings);
+    let mut planner = Planner::new(cell.robot.clone(), pick.env.clone(), backend)
+        .with_settings(settings)
+        .with_warm_starter(match warm_start {
+            WarmStartArg::Linear => Box::new(crate::warmstart::LinearWarmStart::default()),
+            WarmStartArg::Ruckig => Box::new(crate::warmstart::RuckigWarmStart::default()),
+        });
     planner
         .plan(problem)
         .map_err(|e| BompError::invalid("plan", e.to_string()))
@@ -156,6 +173,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &problem,
             settings.clone(),
             bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+            args.warm_start,
         )?,
         #[cfg(feature = "osqp")]
         BackendArg::Osqp => plan_with(
@@ -164,6 +182,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &problem,
             settings.clone(),
             bomp_solvers::OsqpBackend::new(Default::default()),
+            args.warm_start,
         )?,
         #[cfg(not(feature = "osqp"))]
         BackendArg::Osqp => {

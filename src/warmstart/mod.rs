@@ -81,6 +81,67 @@ impl WarmStarter for LinearWarmStart {
     }
 }
 
+/// The strong non-learned start the learned one must beat: `t_step` from the jerk-limited
+/// time-optimal rest-to-rest time of the slowest joint (the ruckig-style seven-phase profile,
+/// [`t_step_lower_bound`](crate::timeopt::t_step_lower_bound)) times a factor fitted on the
+/// dataset, with straight-line knots; the planner's lift-first seeds
+/// ([`PlannerSettings::lift_seed`](crate::PlannerSettings::lift_seed)) take that duration too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RuckigWarmStart {
+    /// Optimal `t_step` over the bound (default: [`RuckigWarmStart::FITTED_FACTOR`]).
+    pub factor: f64,
+    /// Shortest `t_step` it proposes, s (default: 0.02).
+    pub min_t_step: f64,
+}
+
+impl RuckigWarmStart {
+    /// The median of BOMP-cold's optimal `t_step` over the bound on the 121 records of
+    /// `bomp dataset generate --count 192 --seed 100` (`bomp dataset inspect` prints it; see
+    /// `docs/results/warm-start/README.md`).
+    pub const FITTED_FACTOR: f64 = 1.166;
+}
+
+impl Default for RuckigWarmStart {
+    fn default() -> Self {
+        Self {
+            factor: Self::FITTED_FACTOR,
+            min_t_step: 0.02,
+        }
+    }
+}
+
+impl WarmStarter for RuckigWarmStart {
+    fn name(&self) -> &str {
+        "ruckig"
+    }
+    fn warm_start(&self, r: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError> {
+        if !(self.factor.is_finite()
+            && self.factor > 0.0
+            && self.min_t_step.is_finite()
+            && self.min_t_step > 0.0)
+        {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: format!(
+                    "factor {} and min_t_step {} s must be positive",
+                    self.factor, self.min_t_step
+                ),
+            });
+        }
+        if r.start.len() != r.goal.len() || r.start.len() != r.limits.velocity.len() {
+            return Err(PlanError::Invalid {
+                what: "warm start".into(),
+                message: "start, goal and limits have different numbers of joints".into(),
+            });
+        }
+        let bound = crate::timeopt::t_step_lower_bound(r.start, r.goal, r.limits, r.horizon.max(1));
+        LinearWarmStart {
+            t_step: (self.factor * bound).max(self.min_t_step),
+        }
+        .warm_start(r)
+    }
+}
+
 /// "Lift, then go": the first `lift_fraction` of the knots raise the tip straight up by `lift`
 /// metres (resolved-rate steps with the tip's point Jacobian, damped least squares), the rest
 /// interpolate linearly in joint space to the goal. A cheap heuristic seed that starts the SQP
