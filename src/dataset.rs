@@ -256,10 +256,15 @@ fn git_commit() -> Option<String> {
         .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
-/// The manifest of a run of `settings` with `cell`.
-pub fn manifest(cell: &LoadedWorkcell, settings: &DatasetSettings) -> Result<Manifest, BompError> {
+/// The FNV-1a digest of `cell`'s workcell (its TOML form), as a manifest records it.
+pub fn workcell_digest(cell: &LoadedWorkcell) -> Result<String, BompError> {
     let toml =
         toml::to_string(&cell.spec).map_err(|e| BompError::invalid("workcell", e.to_string()))?;
+    Ok(digest(toml.as_bytes()))
+}
+
+/// The manifest of a run of `settings` with `cell`.
+pub fn manifest(cell: &LoadedWorkcell, settings: &DatasetSettings) -> Result<Manifest, BompError> {
     Ok(Manifest {
         format: DATASET_FORMAT.into(),
         seed: settings.seed,
@@ -269,7 +274,7 @@ pub fn manifest(cell: &LoadedWorkcell, settings: &DatasetSettings) -> Result<Man
         cols: settings.scenegen.cols,
         horizon: PlannerSettings::default().horizon,
         dof: cell.robot.dof(),
-        workcell_digest: digest(toml.as_bytes()),
+        workcell_digest: workcell_digest(cell)?,
         bomp_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: git_commit(),
     })

@@ -147,9 +147,9 @@ pub(super) fn run(
         DatasetCommand::Inspect(a) => {
             let cell = Workcell::load_optional(a.workcell.workcell.as_deref())?;
             let m0 = crate::dataset::read_manifest(&a.dir)?;
-            let probe = crate::dataset::manifest(&cell, &DatasetSettings::new(m0.count, m0.seed))?;
             // The duration ratio needs the dataset's own limits: only with its workcell.
-            let limits = (probe.workcell_digest == m0.workcell_digest).then(|| cell.robot.limits());
+            let limits = (crate::dataset::workcell_digest(&cell)? == m0.workcell_digest)
+                .then(|| cell.robot.limits());
             let i = inspect(&a.dir, limits)?;
             let m = &i.manifest;
             w(

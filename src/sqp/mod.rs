@@ -478,8 +478,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
 
     /// Whether `traj` is already a feasible trajectory of this problem as it stands: dynamically
     /// consistent, and accepted by a coarse collision check (10 samples per segment, ~1 ms) and
-    /// then by [`Sqp::verify`]. The first-feasible search asks this of every seed before it runs
-    /// the SQP on any (a lift-first seed out of a tight pocket often is one).
+    /// then by [`Sqp::verify`]. [`Sqp::solve`] in first-feasible mode asks this of its seed
+    /// before its first step (a lift-first seed out of a tight pocket often is one).
     pub fn accepts_as_is(&self, traj: &Trajectory) -> Result<bool, PlanError> {
         if traj.dof != self.layout.n
             || traj.horizon() != self.layout.h
