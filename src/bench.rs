@@ -13,7 +13,7 @@ use crate::scene::{
 };
 use crate::timeopt::rest_to_rest_time;
 use crate::verify::{verify_timed, CollisionInput, VerifySettings};
-use crate::warmstart::LinearWarmStart;
+use crate::warmstart::WarmStartKind;
 use crate::{
     planner_clarabel_settings, BompError, LoadedWorkcell, PlanStatus, Planner, PlannerSettings,
     SearchMode,
@@ -23,9 +23,10 @@ use crate::{
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
-    /// The paper's BOMP (learned warm start): not available yet.
+    /// The paper's BOMP: first feasible from the learned warm start (falling back to the cold
+    /// start when its search ends infeasible), retimed to the limits.
     Bomp,
-    /// BOMP-NH (learned warm start without the height map): not available yet.
+    /// BOMP-NH: the same with the network trained without the height map.
     BompNh,
     /// First feasible from the 160 ms linear start (with the lift-first fallback), retimed to the limits.
     BompFf,
@@ -95,8 +96,9 @@ impl Method {
     /// Why the method cannot run, if it cannot.
     pub fn unavailable(&self) -> Option<&'static str> {
         match self {
+            #[cfg(not(feature = "learned"))]
             Method::Bomp | Method::BompNh => {
-                Some("needs the learned warm start, which is not built yet")
+                Some("needs the learned warm start: build with the `learned` feature")
             }
             _ => None,
         }
@@ -130,6 +132,8 @@ pub struct BenchRecord {
     pub time_ratio: Option<f64>,
     /// Names of failed verification checks.
     pub failed_checks: Vec<String>,
+    /// The learned start's search ended infeasible and the plan fell back to the cold start.
+    pub fallback: bool,
 }
 
 /// Settings of a benchmark run.
@@ -143,6 +147,16 @@ pub struct BenchSettings {
     pub verify_period: f64,
     /// How the grasped box is modelled, for every method and the verification (default: cuboid).
     pub box_model: BoxModel,
+    /// Model file of `bomp` (default: the shipped one).
+    pub model: Option<PathBuf>,
+    /// Model file of `bomp-nh` (default: the shipped one).
+    pub nh_model: Option<PathBuf>,
+    /// [`PlannerSettings::growth`] of `bomp` and `bomp-nh` (default:
+    /// [`WarmStartKind::planner_settings`]'s).
+    pub learned_growth: Option<f64>,
+    /// [`PlannerSettings::min_round_improvement`] of `bomp` and `bomp-nh` (default:
+    /// [`WarmStartKind::planner_settings`]'s).
+    pub learned_round_improvement: Option<f64>,
 }
 
 impl Default for BenchSettings {
@@ -152,6 +166,10 @@ impl Default for BenchSettings {
             seeds: 3,
             verify_period: 0.002,
             box_model: BoxModel::Cuboid,
+            model: None,
+            nh_model: None,
+            learned_growth: None,
+            learned_round_improvement: None,
         }
     }
 }
@@ -269,11 +287,16 @@ pub fn run_method(
             jerk_limited: max_jerk.map(|j| j <= jmax * (1.0 + 1e-6)),
             time_ratio: execution_s.filter(|_| bound > 0.0).map(|e| e / bound),
             failed_checks: failed,
+            fallback: false,
         })
     };
     match method {
-        Method::Bomp | Method::BompNh => {}
-        Method::BompFf | Method::BompT160 | Method::BompCold | Method::BompRuckig => {
+        Method::Bomp
+        | Method::BompNh
+        | Method::BompFf
+        | Method::BompT160
+        | Method::BompCold
+        | Method::BompRuckig => {
             let problem = pick
                 .problem(robot)
                 .map_err(|e| BompError::invalid("problem", e.to_string()))?;
@@ -287,33 +310,48 @@ pub fn run_method(
                     mode: SearchMode::Optimal,
                     ..PlannerSettings::default()
                 },
+                Method::Bomp | Method::BompNh => {
+                    let ps = WarmStartKind::Learned.planner_settings(PlannerSettings::default());
+                    PlannerSettings {
+                        growth: settings.learned_growth.unwrap_or(ps.growth),
+                        min_round_improvement: settings
+                            .learned_round_improvement
+                            .unwrap_or(ps.min_round_improvement),
+                        ..ps
+                    }
+                }
                 _ => PlannerSettings::default(),
             };
             let ps = pick.box_model.planner_settings(ps);
-            let mut planner = Planner::new(
-                robot.clone(),
-                pick.env.clone(),
-                bomp_solvers::ClarabelBackend::new(planner_clarabel_settings()),
-            )
-            .with_settings(ps)
-            .with_warm_starter(if method == Method::BompRuckig {
-                Box::new(crate::warmstart::RuckigWarmStart::default())
-            } else {
-                Box::new(LinearWarmStart::default())
-            });
+            let (kind, model) = match method {
+                Method::Bomp => (WarmStartKind::Learned, settings.model.as_deref()),
+                Method::BompNh => (WarmStartKind::LearnedNh, settings.nh_model.as_deref()),
+                Method::BompRuckig => (WarmStartKind::Ruckig, None),
+                _ => (WarmStartKind::Linear, None),
+            };
+            let mut planner = kind.build(model)?.install(
+                Planner::new(
+                    robot.clone(),
+                    pick.env.clone(),
+                    bomp_solvers::ClarabelBackend::new(planner_clarabel_settings()),
+                )
+                .with_settings(ps),
+            );
             let report = planner
                 .plan(&problem)
                 .map_err(|e| BompError::invalid("plan", e.to_string()))?;
             let traj = report.trajectory.as_ref();
             let max_jerk = traj.map(|t| t.j.iter().map(|j| j.abs()).fold(0.0, f64::max));
-            out.push(record(
+            let mut r = record(
                 0,
                 report.status.as_str().to_string(),
                 report.status == PlanStatus::Solved,
                 report.metrics.compute_s,
                 traj.map(|t| t as &dyn crate::baselines::TimedTrajectory),
                 max_jerk,
-            )?);
+            )?;
+            r.fallback = report.metrics.fallback.is_some();
+            out.push(r);
         }
         Method::Uod => {
             let started = Instant::now();
@@ -454,6 +492,7 @@ pub fn blocked_records(
                 "target_covered" => "target covered".into(),
                 _ => "inconsistent scene".into(),
             }],
+            fallback: false,
         })
         .collect()
 }

@@ -605,7 +605,8 @@ pub struct GenerateSummary {
     pub outcomes: BTreeMap<String, u64>,
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BompError> {
+/// Writes `bytes` to `path` through a temporary file and a rename (atomic on one file system).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), BompError> {
     let tmp = path.with_extension("tmp");
     let io = |action: &'static str, p: &Path| {
         let p = p.to_path_buf();

@@ -99,6 +99,9 @@ pub struct PlanMetrics {
     pub min_clearance: Option<f64>,
     /// The warm starter's name.
     pub warm_start: String,
+    /// The warm starter the plan fell back to when the search from [`PlanMetrics::warm_start`]
+    /// ended infeasible ([`Planner::with_fallback`]); the counters and trials cover both searches.
+    pub fallback: Option<String>,
 }
 
 /// The result of [`Planner::plan`].
@@ -134,6 +137,7 @@ pub struct Planner<R, E, Q> {
     backend: Q,
     settings: PlannerSettings,
     warm_starter: Box<dyn WarmStarter>,
+    fallback: Option<Box<dyn WarmStarter>>,
     observer: Option<Observer>,
 }
 
@@ -149,6 +153,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             backend,
             settings: PlannerSettings::default(),
             warm_starter: Box::new(LinearWarmStart::default()),
+            fallback: None,
             observer: None,
         }
     }
@@ -162,6 +167,15 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
     /// Replaces the warm starter.
     pub fn with_warm_starter(mut self, w: Box<dyn WarmStarter>) -> Self {
         self.warm_starter = w;
+        self
+    }
+
+    /// When the search from the warm start ends infeasible (no duration up to
+    /// [`PlannerSettings::max_t_step`] worked), search again from `w` — e.g. a learned start that
+    /// falls back to the cold one, so it never fails where the cold start succeeds.
+    /// [`PlanMetrics::fallback`] says when it happened.
+    pub fn with_fallback(mut self, w: Box<dyn WarmStarter>) -> Self {
+        self.fallback = Some(w);
         self
     }
 
@@ -191,6 +205,47 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
     /// Plans `problem`. Bad input is an `Err`; every outcome, failures included, is a report.
     pub fn plan(&mut self, problem: &PlanningProblem) -> Result<PlanReport, PlanError> {
         let started = Instant::now();
+        let warm = std::mem::replace(&mut self.warm_starter, Box::new(LinearWarmStart::default()));
+        let first = self.search(problem, warm.as_ref(), started);
+        self.warm_starter = warm;
+        let first = first?;
+        if !matches!(
+            first.status,
+            PlanStatus::Infeasible | PlanStatus::LimitsInfeasible
+        ) {
+            return Ok(first);
+        }
+        let Some(fallback) = self.fallback.take() else {
+            return Ok(first);
+        };
+        tracing::info!(
+            from = first.metrics.warm_start,
+            to = fallback.name(),
+            "warm start infeasible; falling back"
+        );
+        let second = self.search(problem, fallback.as_ref(), started);
+        let name = fallback.name().to_string();
+        self.fallback = Some(fallback);
+        let mut second = second?;
+        let (a, b) = (first.metrics, &mut second.metrics);
+        b.sqp_iterations += a.sqp_iterations;
+        b.qp_solves += a.qp_solves;
+        b.qp_setups += a.qp_setups;
+        b.qp_s += a.qp_s;
+        b.collision_s += a.collision_s;
+        b.trials.splice(0..0, a.trials);
+        b.warm_start = a.warm_start;
+        b.fallback = Some(name);
+        Ok(second)
+    }
+
+    /// One duration search from the warm starter `warm` (`started`: when the plan began).
+    fn search(
+        &mut self,
+        problem: &PlanningProblem,
+        warm_starter: &dyn WarmStarter,
+        started: Instant,
+    ) -> Result<PlanReport, PlanError> {
         self.settings.validate()?;
         if problem.start().len() != self.robot.dof() {
             return Err(PlanError::Invalid {
@@ -201,17 +256,23 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         let settings = self.settings.clone();
         let deadline = started + Duration::from_secs_f64(settings.time_limit);
         let mut metrics = PlanMetrics {
-            warm_start: self.warm_starter.name().to_string(),
+            warm_start: warm_starter.name().to_string(),
             ..PlanMetrics::default()
         };
         let req = WarmStartRequest {
-            start: problem.start(),
-            goal: problem.goal(),
-            horizon: settings.horizon,
-            limits: self.robot.limits(),
-            robot: &self.robot,
+            heightmap: problem.heightmap(),
+            grasped: problem.grasped_box(),
+            inflation: settings.inflation,
+            cuboid: !problem.boxes().is_empty(),
+            ..WarmStartRequest::new(
+                problem.start(),
+                problem.goal(),
+                settings.horizon,
+                self.robot.limits(),
+                &self.robot,
+            )
         };
-        let warm = self.warm_starter.warm_start(&req)?;
+        let warm = warm_starter.warm_start(&req)?;
         let init = warm.trajectory;
         let h = settings.horizon;
         let n = self.robot.dof();
@@ -311,8 +372,11 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             }
             sqp.set_start(problem.start())?;
         }
-        let fallback = if settings.lift_seed != LiftSeed::Off {
-            let lift = lift_seed_for(sqp.model(), init.t_step, problem.start(), problem.goal())?;
+        // The lift-first seeds. After a prediction they are made only when it fails at its
+        // first duration (finding the clearing lift costs a few milliseconds).
+        let prediction = warm_starter.is_prediction();
+        let make_lift_seeds = |model: &crate::sqp::CollisionModel<'_, R, E>| {
+            let lift = lift_seed_for(model, init.t_step, problem.start(), problem.goal())?;
             tracing::debug!(
                 lift = lift.lift,
                 keep_orientation = lift.keep_orientation,
@@ -324,12 +388,15 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 max_lift_fraction: 0.75,
                 ..lift
             };
-            vec![
+            Ok::<_, PlanError>(vec![
                 lift.warm_start(&req)?.trajectory,
                 long.warm_start(&req)?.trajectory,
-            ]
+            ])
+        };
+        let mut fallback = if settings.lift_seed != LiftSeed::Off && !prediction {
+            Some(make_lift_seeds(sqp.model())?)
         } else {
-            Vec::new()
+            None
         };
         let goal_contacts = sqp.model().config_contacts(problem.goal(), 0.0)?;
         if let Some(c) = goal_contacts
@@ -376,20 +443,23 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             let mut found = None;
             let mut tried_dynamic = false;
             // (0: the warm start, or the last iterate from it; 1, 2: the lift-first seeds, the
-            // first of them before the warm start with `LiftSeed::Before`.)
-            let mut seeds: Vec<(usize, Trajectory)> = std::iter::once((0, seed.clone()))
-                .chain(
-                    fallback
-                        .iter()
-                        .cloned()
-                        .enumerate()
-                        .map(|(i, f)| (i + 1, f)),
-                )
-                .collect();
-            if settings.lift_seed == LiftSeed::Before && seeds.len() > 1 {
+            // first of them before the warm start with `LiftSeed::Before` unless the warm start
+            // is a prediction of the solution.)
+            let mut seeds: std::collections::VecDeque<(usize, Trajectory)> =
+                std::iter::once((0, seed.clone()))
+                    .chain(
+                        fallback
+                            .iter()
+                            .flatten()
+                            .cloned()
+                            .enumerate()
+                            .map(|(i, f)| (i + 1, f)),
+                    )
+                    .collect();
+            if settings.lift_seed == LiftSeed::Before && seeds.len() > 1 && !prediction {
                 seeds.swap(0, 1);
             }
-            for (which, s) in seeds {
+            while let Some((which, s)) = seeds.pop_front() {
                 let s = s.retimed(t / s.t_step);
                 if tracing::enabled!(tracing::Level::DEBUG) {
                     let d = sqp.model().dense_check(&s, 20, CLEARANCE_HORIZON)?;
@@ -431,6 +501,12 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                         }
                     }
                 }
+                if which == 0 && fallback.is_none() && settings.lift_seed != LiftSeed::Off {
+                    // A prediction that failed at its first duration: now the lift seeds.
+                    let made = make_lift_seeds(sqp.model())?;
+                    seeds.extend(made.iter().cloned().enumerate().map(|(i, f)| (i + 1, f)));
+                    fallback = Some(made);
+                }
             }
             notify(t, found.is_some(), &mut metrics);
             if let Some(traj) = found {
@@ -462,7 +538,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 r.detail = detail;
                 return Ok(r);
             }
-            t = (t * 1.5).min(settings.max_t_step);
+            t = (t * settings.growth).min(settings.max_t_step);
         };
         let retime = |traj: Trajectory| -> Trajectory {
             if !settings.retime {

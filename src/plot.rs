@@ -402,6 +402,16 @@ where
     Ok(())
 }
 
+/// Moves the drawing at `tmp` to `path` when drawing succeeded.
+fn finish(result: DrawResult, tmp: &Path, path: &Path) -> Result<(), BompError> {
+    result.map_err(|e| BompError::invalid("plot", e.to_string()))?;
+    std::fs::rename(tmp, path).map_err(|source| BompError::Io {
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// Draws the plan into a PNG (or SVG, by the extension) at `path`, via a temporary file.
 pub fn plot_plan(path: &Path, input: &PlotInput<'_>) -> Result<(), BompError> {
     font();
@@ -415,10 +425,97 @@ pub fn plot_plan(path: &Path, input: &PlotInput<'_>) -> Result<(), BompError> {
     } else {
         draw_all(BitMapBackend::new(&tmp, size).into_drawing_area(), input)
     };
-    result.map_err(|e| BompError::invalid("plot", e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|source| BompError::Io {
-        action: "write",
-        path: path.to_path_buf(),
-        source,
-    })
+    finish(result, &tmp, path)
+}
+
+fn draw_loss<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    train: &[f64],
+    validation: &[f64],
+    best_epoch: usize,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let all = train.iter().chain(validation).copied().filter(|v| *v > 0.0);
+    let lo = all.clone().fold(f64::INFINITY, f64::min);
+    let hi = all.fold(0.0, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo * 0.9, hi * 1.1)
+    } else {
+        (1e-3, 1.0)
+    };
+    let epochs = train.len().max(validation.len()).max(2);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(65)
+        .build_cartesian_2d(1..epochs, (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("epoch")
+        .y_desc("loss (normalized, weighted)")
+        .light_line_style(WHITE)
+        .draw()?;
+    for (series, name, color) in [(train, "training", BLUE), (validation, "validation", RED)] {
+        chart
+            .draw_series(LineSeries::new(
+                series.iter().enumerate().map(|(i, v)| (i + 1, v.max(lo))),
+                color.stroke_width(2),
+            ))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color));
+    }
+    if best_epoch >= 1 {
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(best_epoch, lo), (best_epoch, hi)],
+            BLACK.mix(0.4),
+        )))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// A learning curve: training and validation loss per epoch (log scale), the best epoch marked
+/// by a vertical line, as a PNG (or SVG, by the extension) at `path`, via a temporary file.
+pub fn plot_loss_curve(
+    path: &Path,
+    title: &str,
+    train: &[f64],
+    validation: &[f64],
+    best_epoch: usize,
+) -> Result<(), BompError> {
+    font();
+    let svg = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
+    let tmp = path.with_extension(if svg { "tmp.svg" } else { "tmp.png" });
+    let size = (900, 560);
+    let result = if svg {
+        draw_loss(
+            SVGBackend::new(&tmp, size).into_drawing_area(),
+            title,
+            train,
+            validation,
+            best_epoch,
+        )
+    } else {
+        draw_loss(
+            BitMapBackend::new(&tmp, size).into_drawing_area(),
+            title,
+            train,
+            validation,
+            best_epoch,
+        )
+    };
+    finish(result, &tmp, path)
 }

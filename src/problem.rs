@@ -1,6 +1,7 @@
 //! A planning problem: start and goal configurations and the capsules carried by the tip link.
 
-use bomp_robots::{AttachedBox, AttachedCapsule, Robot};
+use bomp_environments::HeightMap;
+use bomp_robots::{AttachedBox, AttachedCapsule, GraspedBox, Robot};
 use serde::{Deserialize, Serialize};
 
 use crate::PlanError;
@@ -25,6 +26,8 @@ pub struct PlanningProblem {
     capsules: Vec<AttachedCapsule>,
     boxes: Vec<AttachedBox>,
     grasp: Option<GraspRecord>,
+    heightmap: Option<HeightMap>,
+    grasped: Option<GraspedBox>,
 }
 
 impl PlanningProblem {
@@ -75,6 +78,8 @@ impl PlanningProblem {
             capsules,
             boxes: Vec::new(),
             grasp: None,
+            heightmap: None,
+            grasped: None,
         })
     }
 
@@ -95,6 +100,33 @@ impl PlanningProblem {
     pub fn with_grasp(mut self, grasp: GraspRecord) -> Self {
         self.grasp = Some(grasp);
         self
+    }
+
+    /// Attaches the scene's height map *before* carving: what a learned warm start sees of the
+    /// bin (the planner's collision model is built from the carved one).
+    pub fn with_heightmap(mut self, heightmap: HeightMap) -> Self {
+        self.heightmap = Some(heightmap);
+        self
+    }
+
+    /// Attaches the grasped box (size and pose in the tip frame), for warm starters; the
+    /// collision model uses [`PlanningProblem::boxes`] and [`PlanningProblem::capsules`].
+    pub fn with_grasped_box(mut self, grasped: GraspedBox) -> Result<Self, PlanError> {
+        grasped.validate().map_err(|e| PlanError::Invalid {
+            what: "grasped box".into(),
+            message: e.to_string(),
+        })?;
+        self.grasped = Some(grasped);
+        Ok(self)
+    }
+
+    /// The height map before carving, if attached.
+    pub fn heightmap(&self) -> Option<&HeightMap> {
+        self.heightmap.as_ref()
+    }
+    /// The grasped box, if attached.
+    pub fn grasped_box(&self) -> Option<&GraspedBox> {
+        self.grasped.as_ref()
     }
 
     /// Start configuration, rad.

@@ -256,6 +256,8 @@ impl SceneImages {
 pub struct Pick {
     /// The carved, padded capsule height map.
     pub env: CapsuleHeightMapEnv,
+    /// The height map before carving (what a learned warm start sees).
+    pub heightmap: bomp_environments::HeightMap,
     /// The grasp configuration, rad.
     pub start: Vec<f64>,
     /// The drop-off configuration, rad.
@@ -278,14 +280,16 @@ impl Pick {
     /// The planning problem of this pick: start, goal, the tool (and box) capsules, the box
     /// cuboid when modelled so, and the grasp record.
     pub fn problem(&self, robot: &dyn Robot) -> Result<crate::PlanningProblem, crate::PlanError> {
-        Ok(crate::PlanningProblem::new(
+        crate::PlanningProblem::new(
             robot,
             self.start.clone(),
             self.goal.clone(),
             self.capsules.clone(),
         )?
         .with_boxes(self.boxes.clone())?
-        .with_grasp(self.grasp.clone()))
+        .with_grasp(self.grasp.clone())
+        .with_heightmap(self.heightmap.clone())
+        .with_grasped_box(self.grasped)
     }
 }
 
@@ -459,10 +463,19 @@ pub fn obstacle_name(o: ExactObstacle) -> String {
     }
 }
 
+/// What [`pick_environment`] returns: the carved environment, the carved cells and the height map
+/// before carving.
+pub type PickEnvironment = (
+    CapsuleHeightMapEnv,
+    Vec<(usize, usize)>,
+    bomp_environments::HeightMap,
+);
+
 /// The planner's collision environment for a pick: the padded capsule height map of `scene`,
 /// carved for the grasped box as `model` says — only the target's cells (from `images` when
 /// given, else from the box poses) for the cuboid, every column the inflated box capsules touch
-/// (the paper) for the capsules. Returns the environment and the carved cells.
+/// (the paper) for the capsules. Returns the environment, the carved cells and the height map
+/// before carving.
 pub fn pick_environment(
     scene: &Scene,
     target: usize,
@@ -470,9 +483,9 @@ pub fn pick_environment(
     grasped: &GraspedBox,
     settings: &PickSettings,
     images: Option<&SceneImages>,
-) -> Result<(CapsuleHeightMapEnv, Vec<(usize, usize)>), BompError> {
+) -> Result<PickEnvironment, BompError> {
     let map = scene.height_map(settings.rows, settings.cols)?;
-    let mut env = CapsuleHeightMapEnv::for_bin(map, &scene.bin, &settings.capsule_model)
+    let mut env = CapsuleHeightMapEnv::for_bin(map.clone(), &scene.bin, &settings.capsule_model)
         .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
     let env_err = |e: bomp_environments::EnvError| BompError::invalid("carving", e.to_string());
     let carved = match settings.box_model {
@@ -509,7 +522,7 @@ pub fn pick_environment(
             env.carve_cells(&cells)
         }
     };
-    Ok((env, carved))
+    Ok((env, carved, map))
 }
 
 /// The goal configuration of the workcell's drop-off (tool pointing down at the drop-off point).
@@ -613,7 +626,8 @@ pub fn prepare_pick_with_images(
             size: b.half_extents() * 2.0,
             pose_tip_box: tip.inverse() * pose_box,
         };
-        let (env, carved) = pick_environment(scene, target, &tip, &grasped, settings, images)?;
+        let (env, carved, heightmap) =
+            pick_environment(scene, target, &tip, &grasped, settings, images)?;
         // As in the paper, a grasp is rejected when the *robot* (the tool) would collide; the
         // grasped box's own start contacts are the planner's business (they may only separate;
         // with the paper's capsule model a box whose capsules cannot represent the start is
@@ -663,6 +677,7 @@ pub fn prepare_pick_with_images(
         };
         return Ok(Ok(Pick {
             env,
+            heightmap,
             start,
             goal,
             capsules,

@@ -146,13 +146,7 @@ fn shifted_motion(
         pose.rotation,
     );
     let goal = cell.robot.solve_preferred(&moved, &pick.start).unwrap();
-    let req = WarmStartRequest {
-        start: &pick.start,
-        goal: &goal,
-        horizon: 16,
-        limits: cell.robot.limits(),
-        robot: &cell.robot,
-    };
+    let req = WarmStartRequest::new(&pick.start, &goal, 16, cell.robot.limits(), &cell.robot);
     let t = LinearWarmStart::default()
         .warm_start(&req)
         .unwrap()

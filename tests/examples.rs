@@ -12,6 +12,16 @@ mod custom_warm_starter;
 #[path = "../examples/custom_urdf_robot.rs"]
 mod custom_urdf_robot;
 
+#[cfg(feature = "learned")]
+#[path = "../examples/learned_warm_start.rs"]
+mod learned_warm_start;
+
+#[cfg(feature = "learned")]
+#[test]
+fn learned_warm_start_runs() {
+    learned_warm_start::run(None).unwrap();
+}
+
 #[test]
 fn plan_one_pick_runs() {
     plan_one_pick::main().unwrap();

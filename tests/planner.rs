@@ -407,13 +407,7 @@ fn the_lift_seed_refuses_a_horizon_too_short_for_a_lift_and_a_move() {
     use bomp::warmstart::{LiftWarmStart, WarmStartRequest, WarmStarter};
     let robot = Ur5::new();
     let q0 = vec![0.0, -1.2, 1.2, -1.57, -1.57, 0.0];
-    let req = WarmStartRequest {
-        start: &q0,
-        goal: &q0,
-        horizon: 1,
-        limits: robot.limits(),
-        robot: &robot,
-    };
+    let req = WarmStartRequest::new(&q0, &q0, 1, robot.limits(), &robot);
     let err = LiftWarmStart::default().warm_start(&req).unwrap_err();
     assert!(err.to_string().contains("horizon 1"), "{err}");
     let bad = LiftWarmStart {
@@ -613,13 +607,7 @@ fn the_ruckig_start_scales_the_jerk_limited_bound() {
     let robot = Ur5::new();
     let q0 = vec![0.0, -1.2, 1.2, -1.57, -1.57, 0.0];
     let q1 = vec![1.5, -1.0, 1.0, -1.57, -1.57, 0.3];
-    let req = WarmStartRequest {
-        start: &q0,
-        goal: &q1,
-        horizon: 16,
-        limits: robot.limits(),
-        robot: &robot,
-    };
+    let req = WarmStartRequest::new(&q0, &q1, 16, robot.limits(), &robot);
     let bound = t_step_lower_bound(&q0, &q1, robot.limits(), 16);
     let w = RuckigWarmStart::default();
     assert_eq!(w.name(), "ruckig");

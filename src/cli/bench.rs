@@ -17,7 +17,8 @@ pub struct BenchArgs {
     /// Folder of `bomp.scene.v1` files.
     #[arg(long, value_name = "DIR")]
     pub scenes: PathBuf,
-    /// Comma-separated methods: bomp, bomp-nh, bomp-ff, bomp-t160, bomp-cold, uod, rrt-1s, rrt-10s.
+    /// Comma-separated methods: bomp, bomp-nh, bomp-ff, bomp-t160, bomp-cold, bomp-ruckig, uod,
+    /// rrt-1s, rrt-10s.
     #[arg(
         long,
         default_value = "bomp,bomp-cold,bomp-t160,bomp-ff,uod,rrt-1s,rrt-10s"
@@ -38,6 +39,19 @@ pub struct BenchArgs {
     /// How the grasped box is modelled for every method and the verification.
     #[arg(long, value_enum, default_value_t = super::plan::BoxModelArg::Cuboid)]
     pub box_model: super::plan::BoxModelArg,
+    /// Model file of `bomp` (default: the shipped one).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Model file of `bomp-nh` (default: the shipped one).
+    #[arg(long, value_name = "FILE")]
+    pub nh_model: Option<PathBuf>,
+    /// Factor by which `bomp` and `bomp-nh` grow an infeasible duration (default: 1.2, see
+    /// `WarmStartKind::planner_settings`).
+    #[arg(long)]
+    pub learned_growth: Option<f64>,
+    /// `min_round_improvement` (m) of `bomp` and `bomp-nh` (default: 0.001).
+    #[arg(long)]
+    pub learned_round_improvement: Option<f64>,
     #[command(flatten)]
     workcell: WorkcellArg,
 }
@@ -52,6 +66,23 @@ pub(super) fn run(
         .split(',')
         .map(|m| Method::parse(m.trim()))
         .collect::<Result<_, _>>()?;
+    // A wrong model file fails here, before any scene is planned.
+    for (m, kind, model) in [
+        (
+            Method::Bomp,
+            crate::warmstart::WarmStartKind::Learned,
+            &args.model,
+        ),
+        (
+            Method::BompNh,
+            crate::warmstart::WarmStartKind::LearnedNh,
+            &args.nh_model,
+        ),
+    ] {
+        if methods.contains(&m) {
+            kind.build(model.as_deref())?;
+        }
+    }
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
     let mut files = scene_files(&args.scenes)?;
     if let Some(n) = args.limit {
@@ -61,6 +92,10 @@ pub(super) fn run(
         methods: methods.clone(),
         seeds: args.seeds,
         box_model: BoxModel::from(args.box_model),
+        model: args.model.clone(),
+        nh_model: args.nh_model.clone(),
+        learned_growth: args.learned_growth,
+        learned_round_improvement: args.learned_round_improvement,
         ..BenchSettings::default()
     };
     let mut lines = match &args.out {

@@ -17,6 +17,9 @@ pub struct DemoArgs {
     /// Folder for the scene and trajectory files.
     #[arg(long, default_value = "bomp-demo")]
     pub out: PathBuf,
+    /// The warm start (default: the learned one with the shipped model).
+    #[arg(long, value_enum, default_value_t = super::plan::WarmStartArg::Learned)]
+    pub warm_start: super::plan::WarmStartArg,
 }
 
 pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
@@ -27,6 +30,8 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             source,
         })
     };
+    let kind = crate::warmstart::WarmStartKind::from(args.warm_start);
+    let warm = kind.build(None)?;
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let mut scene = Scene::stacked_fixture(cell.spec.bin, args.seed, 3);
     w(
@@ -55,10 +60,13 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     let problem = pick
         .problem(&cell.robot)
         .map_err(|e| BompError::invalid("problem", e.to_string()))?;
-    let mut planner = Planner::new(
-        cell.robot.clone(),
-        pick.env,
-        bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+    let mut planner = warm.install(
+        Planner::new(
+            cell.robot.clone(),
+            pick.env,
+            bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+        )
+        .with_settings(kind.planner_settings(crate::PlannerSettings::default())),
     );
     let report = planner
         .plan(&problem)
@@ -108,6 +116,16 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
                 ))
                 .collect::<Vec<_>>()
                 .join(", ")
+        ),
+    )?;
+    w(
+        out,
+        format!(
+            "warm start {}{}",
+            m.warm_start,
+            m.fallback.as_ref().map_or(String::new(), |f| format!(
+                " (infeasible: fell back to {f})"
+            ))
         ),
     )?;
     std::fs::create_dir_all(&args.out).map_err(|source| BompError::Io {

@@ -7,6 +7,8 @@ mod fk;
 mod ik;
 mod plan;
 mod scenes;
+#[cfg(feature = "learned")]
+mod train;
 mod verify;
 
 use std::path::PathBuf;
@@ -81,6 +83,10 @@ pub enum Command {
     Ik(ik::IkArgs),
     /// Simulated bin scenes: generate them, draw one, or measure grasp reachability.
     Scenes(scenes::ScenesArgs),
+    /// Train the learned warm start's network on a dataset (writes the model, its training
+    /// record and its loss curve).
+    #[cfg(feature = "learned")]
+    Train(train::TrainArgs),
 }
 
 /// Options every robot-related subcommand takes.
@@ -103,6 +109,8 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
         Command::Verify(args) => verify::run(args, out),
         Command::Ik(args) => ik::run(args, out),
         Command::Scenes(args) => scenes::run(args, quiet, out),
+        #[cfg(feature = "learned")]
+        Command::Train(args) => train::run(args, quiet, out),
     }
 }
 

@@ -49,9 +49,13 @@ pub struct PlanArgs {
     /// contacts that may only separate), or the paper's bounding capsules (the ablation).
     #[arg(long, value_enum, default_value_t = BoxModelArg::Cuboid)]
     pub box_model: BoxModelArg,
-    /// The warm start the SQP starts from (the lift-first seeds are tried at its duration too).
-    #[arg(long, value_enum, default_value_t = WarmStartArg::Linear)]
+    /// The warm start the SQP starts from (the lift-first seeds are tried at its duration too;
+    /// the learned ones fall back to the linear start when their search ends infeasible).
+    #[arg(long, value_enum, default_value_t = WarmStartArg::Learned)]
     pub warm_start: WarmStartArg,
+    /// Model file for `--warm-start learned|learned-nh` (default: the shipped one).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
     #[command(flatten)]
     workcell: WorkcellArg,
 }
@@ -63,6 +67,22 @@ pub enum WarmStartArg {
     Linear,
     /// `t_step` from the jerk-limited rest-to-rest bound times a fitted factor.
     Ruckig,
+    /// The network's predicted trajectory and `t_step` (the paper's BOMP; the default).
+    Learned,
+    /// The network trained without the height map (the paper's BOMP-NH).
+    LearnedNh,
+}
+
+impl From<WarmStartArg> for crate::warmstart::WarmStartKind {
+    fn from(a: WarmStartArg) -> Self {
+        use crate::warmstart::WarmStartKind as K;
+        match a {
+            WarmStartArg::Linear => K::Linear,
+            WarmStartArg::Ruckig => K::Ruckig,
+            WarmStartArg::Learned => K::Learned,
+            WarmStartArg::LearnedNh => K::LearnedNh,
+        }
+    }
 }
 
 /// `--box-model`.
@@ -107,17 +127,13 @@ fn plan_with<Q: QpBackend>(
     problem: &PlanningProblem,
     settings: PlannerSettings,
     backend: Q,
-    warm_start: WarmStartArg,
+    warm: crate::warmstart::WarmStartChoice,
 ) -> Result<PlanReport, BompError> {
-    let mut planner = Planner::new(cell.robot.clone(), pick.env.clone(), backend)
-        .with_settings(settings)
-        .with_warm_starter(match warm_start {
-            WarmStartArg::Linear => Box::new(crate::warmstart::LinearWarmStart::default()),
-            WarmStartArg::Ruckig => Box::new(crate::warmstart::RuckigWarmStart::default()),
-        });
-    planner
-        .plan(problem)
-        .map_err(|e| BompError::invalid("plan", e.to_string()))
+    warm.install(
+        Planner::new(cell.robot.clone(), pick.env.clone(), backend).with_settings(settings),
+    )
+    .plan(problem)
+    .map_err(|e| BompError::invalid("plan", e.to_string()))
 }
 
 pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
@@ -136,11 +152,14 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             ));
         }
     }
+    let kind = crate::warmstart::WarmStartKind::from(args.warm_start);
+    // Built (and a model file read) first, so that a wrong model fails before any planning.
+    let warm = kind.build(args.model.as_deref())?;
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
     let scene = Scene::from_file(&args.scene)?;
     let box_model = BoxModel::from(args.box_model);
     let images = SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
-    let settings = box_model.planner_settings(PlannerSettings {
+    let settings = box_model.planner_settings(kind.planner_settings(PlannerSettings {
         mode: match args.mode {
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,
@@ -150,7 +169,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,
         },
         ..PlannerSettings::default()
-    });
+    }));
     let pick_settings = PickSettings {
         inflation: settings.inflation,
         tolerance: settings.acceptance_tolerance,
@@ -173,7 +192,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &problem,
             settings.clone(),
             bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
-            args.warm_start,
+            warm,
         )?,
         #[cfg(feature = "osqp")]
         BackendArg::Osqp => plan_with(
@@ -182,7 +201,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             &problem,
             settings.clone(),
             bomp_solvers::OsqpBackend::new(Default::default()),
-            args.warm_start,
+            warm,
         )?,
         #[cfg(not(feature = "osqp"))]
         BackendArg::Osqp => {
@@ -224,6 +243,17 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     if let Some(c) = m.min_clearance {
         w(out, format!("clearance  {c:.4} m"))?;
     }
+    w(
+        out,
+        format!(
+            "warm start {}{} ({} durations tried)",
+            m.warm_start,
+            m.fallback
+                .as_ref()
+                .map_or(String::new(), |f| format!(", infeasible: fell back to {f}")),
+            m.trials.len()
+        ),
+    )?;
     w(
         out,
         format!(

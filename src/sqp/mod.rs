@@ -338,6 +338,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         let mut feasible_x: Option<Vec<f64>> = None;
         let mut have_dynamic_iterate = false;
         let mut best_in_collision: Option<(Vec<f64>, f64)> = None;
+        let mut margin_before_round = f64::NEG_INFINITY;
         for _round in 0..=s.max_penalty_increases {
             let mut iters = 0;
             'sqp: while iters < s.max_sqp_iterations {
@@ -461,6 +462,19 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             if !have_dynamic_iterate {
                 break;
             }
+            // A round that brought the least-violating iterate no closer to feasibility than
+            // `min_round_improvement`: more penalty will not either (the path is pinned against
+            // an obstacle at this duration).
+            let margin = best_in_collision
+                .as_ref()
+                .map_or(f64::NEG_INFINITY, |(_, d)| *d);
+            if s.min_round_improvement > 0.0
+                && margin_before_round.is_finite()
+                && margin - margin_before_round < s.min_round_improvement
+            {
+                break;
+            }
+            margin_before_round = margin;
             weight *= s.penalty_increase;
             trust = s.trust_box;
         }

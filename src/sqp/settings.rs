@@ -42,7 +42,9 @@ pub enum LiftSeed {
     /// Before the warm start (default): the SQP from the lift finds a first feasible trajectory
     /// in fewer steps than from a straight line, and a better one — measured on 211 generated
     /// picks (`docs/results/exact-box/README.md`): first-feasible compute median 0.056 s instead
-    /// of 0.087 s, execution 1.96 s instead of 2.52 s.
+    /// of 0.087 s, execution 1.96 s instead of 2.52 s. A warm start that predicts the solution
+    /// ([`WarmStarter::is_prediction`](crate::warmstart::WarmStarter::is_prediction), the learned
+    /// one) still goes first, and the lift seeds are made only if it fails at its first duration.
     #[default]
     Before,
 }
@@ -120,8 +122,17 @@ pub struct PlannerSettings {
     /// Where the lift-first seed goes among the seeds (default: before the warm start; `off`
     /// gives the paper's pure linear cold start).
     pub lift_seed: LiftSeed,
+    /// Give up a duration when a penalty increase brought the least-violating iterate less than
+    /// this much closer to feasibility, m (default: 0, off: every round runs). A positive value
+    /// makes an infeasible duration cheaper to rule out, which matters to a first-feasible
+    /// search that starts below the optimum (the learned start).
+    pub min_round_improvement: f64,
     /// Largest segment duration the search tries when the warm start's fails, s (default: 0.4).
     pub max_t_step: f64,
+    /// Factor by which the first-feasible search grows an infeasible duration (default: 1.5).
+    /// A smaller factor gives shorter motions from a start that predicts the duration (the
+    /// learned one) at the price of more infeasible tries.
+    pub growth: f64,
     /// Bisection stops when the bracket is narrower than this, s (default: 0.001).
     pub time_tolerance: f64,
     /// Wall-clock budget for one plan, s (default: 30).
@@ -158,7 +169,9 @@ impl Default for PlannerSettings {
             mode: SearchMode::FirstFeasible,
             retime: true,
             lift_seed: LiftSeed::Before,
+            min_round_improvement: 0.0,
             max_t_step: 0.4,
+            growth: 1.5,
             time_tolerance: 0.001,
             time_limit: 30.0,
             verify_samples_per_segment: 200,
@@ -190,6 +203,7 @@ impl PlannerSettings {
             ("separation_tolerance", self.separation_tolerance),
             ("lift_tolerance", self.lift_tolerance),
             ("max_start_penetration", self.max_start_penetration),
+            ("min_round_improvement", self.min_round_improvement),
             ("speed_floor", self.speed_floor),
         ] {
             if !nonneg(x) {
@@ -208,6 +222,9 @@ impl PlannerSettings {
             if !pos(x) {
                 return bad(f, "must be finite and > 0");
             }
+        }
+        if !(self.growth > 1.0 && self.growth.is_finite()) {
+            return bad("growth", "must be > 1");
         }
         if !(self.trust_shrink > 0.0 && self.trust_shrink < 1.0) {
             return bad("trust_shrink", "must be in (0, 1)");

@@ -1,9 +1,162 @@
 //! Warm starts: the initial trajectory and segment duration the SQP starts from.
 
-use bomp_robots::{JointLimits, Robot};
+use bomp_environments::HeightMap;
+use bomp_robots::{GraspedBox, JointLimits, Robot};
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 use crate::{PlanError, Trajectory};
+
+#[cfg(feature = "learned")]
+pub mod learned;
+#[cfg(feature = "learned")]
+pub use learned::LearnedWarmStart;
+
+/// A warm starter and the one the planner falls back to ([`WarmStartKind::build`]).
+pub struct WarmStartChoice {
+    /// The warm starter.
+    pub warm_start: Box<dyn WarmStarter>,
+    /// The fallback ([`Planner::with_fallback`](crate::Planner::with_fallback)), if any.
+    pub fallback: Option<Box<dyn WarmStarter>>,
+}
+
+impl WarmStartChoice {
+    /// Gives both to `planner`.
+    pub fn install<R, E, Q>(self, planner: crate::Planner<R, E, Q>) -> crate::Planner<R, E, Q>
+    where
+        R: Robot,
+        E: bomp_environments::CollisionEnv,
+        Q: bomp_solvers::QpBackend,
+    {
+        let p = planner.with_warm_starter(self.warm_start);
+        match self.fallback {
+            Some(f) => p.with_fallback(f),
+            None => p,
+        }
+    }
+}
+
+/// The warm starts the command line and the benchmark offer by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WarmStartKind {
+    /// [`LinearWarmStart`] at 160 ms (the paper's cold start).
+    Linear,
+    /// [`RuckigWarmStart`].
+    Ruckig,
+    /// The learned start with the height map (the paper's BOMP), falling back to the linear one.
+    Learned,
+    /// The learned start without the height map (the paper's BOMP-NH), falling back to the
+    /// linear one.
+    LearnedNh,
+}
+
+impl WarmStartKind {
+    /// Every kind.
+    pub const ALL: [WarmStartKind; 4] = [
+        WarmStartKind::Linear,
+        WarmStartKind::Ruckig,
+        WarmStartKind::Learned,
+        WarmStartKind::LearnedNh,
+    ];
+
+    /// The command-line name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            WarmStartKind::Linear => "linear",
+            WarmStartKind::Ruckig => "ruckig",
+            WarmStartKind::Learned => "learned",
+            WarmStartKind::LearnedNh => "learned-nh",
+        }
+    }
+
+    /// `base` with the search settings this start is measured with: for the learned kinds a finer
+    /// growth of an infeasible duration (1.2: a prediction is close to the optimum, so a 1.5×
+    /// step overshoots it) and `min_round_improvement` = 1 mm (an infeasible prediction is ruled
+    /// out without running every penalty round); the others unchanged. Chosen on a validation
+    /// scene set (seed 13), see `docs/results/learned/README.md`.
+    pub fn planner_settings(&self, base: crate::PlannerSettings) -> crate::PlannerSettings {
+        match self {
+            WarmStartKind::Learned | WarmStartKind::LearnedNh => crate::PlannerSettings {
+                growth: 1.2,
+                min_round_improvement: 0.001,
+                ..base
+            },
+            _ => base,
+        }
+    }
+
+    /// The warm starter and the fallback the planner should get
+    /// ([`Planner::with_fallback`](crate::Planner::with_fallback)); `model` replaces the shipped
+    /// model of the learned kinds (an error for the others). Errors name a model file that is
+    /// missing, malformed or of the wrong kind (a model trained without the height map given
+    /// as `learned`, or with it as `learned-nh`), and a build without the `learned` feature.
+    pub fn build(
+        &self,
+        model: Option<&std::path::Path>,
+    ) -> Result<WarmStartChoice, crate::BompError> {
+        let learned = matches!(self, WarmStartKind::Learned | WarmStartKind::LearnedNh);
+        if model.is_some() && !learned {
+            return Err(crate::BompError::invalid(
+                "--model",
+                format!(
+                    "the {} warm start takes no model; use --warm-start learned or learned-nh",
+                    self.name()
+                ),
+            ));
+        }
+        match self {
+            WarmStartKind::Linear => Ok(WarmStartChoice {
+                warm_start: Box::new(LinearWarmStart::default()),
+                fallback: None,
+            }),
+            WarmStartKind::Ruckig => Ok(WarmStartChoice {
+                warm_start: Box::new(RuckigWarmStart::default()),
+                fallback: None,
+            }),
+            WarmStartKind::Learned | WarmStartKind::LearnedNh => self.build_learned(model),
+        }
+    }
+
+    #[cfg(feature = "learned")]
+    fn build_learned(
+        &self,
+        model: Option<&std::path::Path>,
+    ) -> Result<WarmStartChoice, crate::BompError> {
+        let heightmap = *self == WarmStartKind::Learned;
+        let w = match model {
+            Some(p) => LearnedWarmStart::load(p)?,
+            None => LearnedWarmStart::shipped(heightmap)?,
+        };
+        if w.net().meta.spec.heightmap != heightmap {
+            return Err(crate::BompError::invalid(
+                "--model",
+                format!(
+                    "{} was trained {} the height map; use --warm-start {}",
+                    model.map_or("the model".into(), |p| p.display().to_string()),
+                    if heightmap { "without" } else { "with" },
+                    if heightmap { "learned-nh" } else { "learned" }
+                ),
+            ));
+        }
+        Ok(WarmStartChoice {
+            warm_start: Box::new(w),
+            fallback: Some(Box::new(LinearWarmStart::default())),
+        })
+    }
+
+    #[cfg(not(feature = "learned"))]
+    fn build_learned(
+        &self,
+        _model: Option<&std::path::Path>,
+    ) -> Result<WarmStartChoice, crate::BompError> {
+        Err(crate::BompError::invalid(
+            "--warm-start",
+            format!(
+                "this build has no learned warm start; rebuild with the `learned` feature (on by default) to use {}",
+                self.name()
+            ),
+        ))
+    }
+}
 
 /// What a warm starter is told about the problem.
 #[derive(Clone, Copy)]
@@ -18,6 +171,39 @@ pub struct WarmStartRequest<'a> {
     pub limits: &'a JointLimits,
     /// The robot (for warm starters that need kinematics).
     pub robot: &'a dyn Robot,
+    /// The scene's height map before carving, when the problem carries one
+    /// ([`PlanningProblem::with_heightmap`](crate::PlanningProblem::with_heightmap)).
+    pub heightmap: Option<&'a HeightMap>,
+    /// The grasped box (size, pose in the tip frame), when the problem carries one.
+    pub grasped: Option<&'a GraspedBox>,
+    /// The planner's inflation of the robot shapes, m.
+    pub inflation: f64,
+    /// Whether the grasped box is modelled as its cuboid (else by capsules, the paper's model).
+    pub cuboid: bool,
+}
+
+impl<'a> WarmStartRequest<'a> {
+    /// A request without scene context (no height map, no grasped box, no inflation, cuboid
+    /// box model).
+    pub fn new(
+        start: &'a [f64],
+        goal: &'a [f64],
+        horizon: usize,
+        limits: &'a JointLimits,
+        robot: &'a dyn Robot,
+    ) -> Self {
+        Self {
+            start,
+            goal,
+            horizon,
+            limits,
+            robot,
+            heightmap: None,
+            grasped: None,
+            inflation: 0.0,
+            cuboid: true,
+        }
+    }
 }
 
 /// An initial guess: knots (need not satisfy the dynamics) and a segment duration.
@@ -33,6 +219,11 @@ pub trait WarmStarter: Send + Sync {
     fn name(&self) -> &str;
     /// The initial trajectory and duration for `request`.
     fn warm_start(&self, request: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError>;
+    /// Whether the trajectory predicts the solution (a learned start) rather than being a generic
+    /// guess: the planner then tries it before its lift-first seeds (default: false).
+    fn is_prediction(&self) -> bool {
+        false
+    }
 }
 
 /// Straight-line interpolation in joint space, at rest at every knot, with a fixed `t_step`
@@ -95,10 +286,11 @@ pub struct RuckigWarmStart {
 }
 
 impl RuckigWarmStart {
-    /// The median of BOMP-cold's optimal `t_step` over the bound on the 121 records of
-    /// `bomp dataset generate --count 192 --seed 100` (`bomp dataset inspect` prints it; see
-    /// `docs/results/warm-start/README.md`).
-    pub const FITTED_FACTOR: f64 = 1.166;
+    /// The median of BOMP-cold's optimal `t_step` over the bound on the 5,037 records of the
+    /// learned start's training set (`bomp dataset generate --count 7104 --seed 1000`; `bomp
+    /// dataset inspect` prints it; `docs/results/learned/dataset.txt`). It was 1.166 on the first
+    /// 121-record set (`docs/results/warm-start/README.md`).
+    pub const FITTED_FACTOR: f64 = 1.104;
 }
 
 impl Default for RuckigWarmStart {
