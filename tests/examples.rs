@@ -12,7 +12,9 @@ mod custom_warm_starter;
 #[path = "../examples/custom_urdf_robot.rs"]
 mod custom_urdf_robot;
 
+// (Its `main` parses the command line; the test calls `run`.)
 #[cfg(feature = "learned")]
+#[allow(dead_code)]
 #[path = "../examples/learned_warm_start.rs"]
 mod learned_warm_start;
 
