@@ -56,20 +56,20 @@ fn bench_on_three_fixture_scenes_writes_every_methods_row() {
             "no row for {m}:\n{table}"
         );
     }
-    assert!(table.contains("| bomp | not available"));
+    // The learned rows run (the shipped model): no row says "not available".
+    assert!(!table.contains("not available"), "{table}");
     // every run of every available method is a JSON line with its verification outcome
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(&jsonl)
         .unwrap()
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(
-        lines.len(),
-        3 * 6,
-        "3 scenes x 6 available methods x 1 seed"
-    );
+    assert_eq!(lines.len(), 3 * 8, "3 scenes x 8 methods x 1 seed");
     for l in &lines {
         assert!(l["success"].is_boolean() && l["compute_s"].as_f64().unwrap() >= 0.0);
+        if l["method"] == "bomp" || l["method"] == "bomp-nh" {
+            assert!(l["fallback"].is_boolean(), "{l}");
+        }
         if l["method"] == "bomp-cold" {
             assert_eq!(l["success"], true, "{l}");
             assert_eq!(l["jerk_limited"], true, "{l}");
