@@ -1,4 +1,5 @@
-//! One full plan (first-feasible and optimal) and one collision linearization, on the demo bin.
+//! One full plan (first-feasible and optimal) and one collision linearization, on the demo bin;
+//! one `ScenePlanner::plan_scene` on a generated scene (the Python binding's reference).
 
 use std::hint::black_box;
 
@@ -88,5 +89,27 @@ fn plan(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, plan);
+/// `ScenePlanner::plan_scene` (what `bomp plan` and the Python `Planner.plan` run) on the first
+/// scene of seed 7 with a feasible grasp, default options (the learned warm start): the number
+/// `python/benches/overhead.py` compares the Python call with.
+fn scene_planner(c: &mut Criterion) {
+    use bomp::pipeline::{PlanOptions, ScenePlanner};
+    use bomp::scene::SceneImages;
+    use bomp::scenegen::{generate_scene, scene_seed, ScenegenSettings};
+    let cell = std::sync::Arc::new(Workcell::default().load(std::path::Path::new(".")).unwrap());
+    let g = (0..6)
+        .map(|i| generate_scene(&cell, &ScenegenSettings::default(), scene_seed(7, i)).unwrap())
+        .find(|g| g.grasp.is_ok())
+        .expect("a scene of seed 7 with a feasible grasp");
+    let images = SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
+    let planner = ScenePlanner::new(cell, PlanOptions::default()).unwrap();
+    let mut group = c.benchmark_group("scene_planner");
+    group.sample_size(20);
+    group.bench_function("plan_scene", |b| {
+        b.iter(|| black_box(planner.plan_scene(&g.scene, Some(&images)).unwrap()))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, plan, scene_planner);
 criterion_main!(benches);

@@ -206,6 +206,36 @@ pub struct SceneImages {
 }
 
 impl SceneImages {
+    /// The images of a rendered frame as the scene's files hold them (`bomp scenes generate`
+    /// writes them beside the scene): depth rounded to the millimetre, the instance ids as they
+    /// are. Planning with these gives the same result as planning from the written files.
+    ///
+    /// # Errors
+    /// The frame is not of the camera's size.
+    pub fn from_rgbd(
+        camera: &Camera,
+        rgbd: &bomp_environments::RgbdImage,
+    ) -> Result<Self, BompError> {
+        let n = camera.width * camera.height;
+        if (rgbd.width, rgbd.height) != (camera.width, camera.height)
+            || rgbd.depth.len() != n
+            || rgbd.instances.len() != n
+        {
+            return Err(BompError::invalid(
+                "images",
+                format!(
+                    "the frame is {}x{} pixels but the camera is {}x{}",
+                    rgbd.width, rgbd.height, camera.width, camera.height
+                ),
+            ));
+        }
+        Ok(SceneImages {
+            camera: *camera,
+            depth: bomp_environments::quantize_depth_mm(&rgbd.depth),
+            instances: rgbd.instances.clone(),
+        })
+    }
+
     /// Loads `STEM_depth.png` (16-bit millimetres) and `STEM_instances.png` (8- or 16-bit ids)
     /// beside the scene file `STEM.json`, when both exist; `Ok(None)` otherwise. The images must
     /// be of the workcell camera's size.

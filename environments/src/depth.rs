@@ -477,6 +477,23 @@ pub fn read_depth_png_mm_file(path: &Path) -> Result<(usize, usize, Vec<f64>), E
     read_depth_png_mm(std::io::BufReader::new(f))
 }
 
+/// A depth in metres as the 16-bit millimetre PNG stores it: rounded to the nearest mm; 0 (invalid)
+/// for 0, negative, non-finite depths and depths beyond 65.535 m.
+pub fn depth_to_mm(d: f64) -> u16 {
+    let mm = d * 1000.0;
+    if d.is_finite() && d > 0.0 && mm.round() <= u16::MAX as f64 {
+        mm.round() as u16
+    } else {
+        0
+    }
+}
+
+/// Depths in metres as they read back from a 16-bit millimetre PNG ([`write_depth_png_mm`] then
+/// [`read_depth_png_mm`]), without the file: what a planner reading the written image sees.
+pub fn quantize_depth_mm(depth_m: &[f64]) -> Vec<f64> {
+    depth_m.iter().map(|&d| depth_to_mm(d).metres()).collect()
+}
+
 /// Writes depth in metres as a 16-bit greyscale PNG in millimetres (rounded to the nearest mm).
 /// Invalid depths (0, negative, non-finite) and depths beyond 65.535 m are written as 0 (invalid).
 pub fn write_depth_png_mm<W: Write>(
@@ -502,13 +519,7 @@ pub fn write_depth_png_mm<W: Write>(
     })?;
     let mut bytes = Vec::with_capacity(2 * depth_m.len());
     for &d in depth_m {
-        let mm = d * 1000.0;
-        let v: u16 = if d.is_finite() && d > 0.0 && mm.round() <= u16::MAX as f64 {
-            mm.round() as u16
-        } else {
-            0
-        };
-        bytes.extend_from_slice(&v.to_be_bytes());
+        bytes.extend_from_slice(&depth_to_mm(d).to_be_bytes());
     }
     wr.write_image_data(&bytes).map_err(|e| EnvError::Png {
         reason: e.to_string(),

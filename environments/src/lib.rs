@@ -95,10 +95,10 @@ pub use carve::{
     target_cells_from_instances, target_cells_from_pose, CarvedCell, DEFAULT_CARVE_TOLERANCE,
 };
 pub use depth::{
-    instance_color, read_depth_png_mm, read_depth_png_mm_file, read_png_ids, read_png_u16,
-    render_depth, render_rgbd, write_depth_png_mm, write_depth_png_mm_file, write_instances_png,
-    write_instances_png_file, write_rgb_png_file, Camera, DepthSample, DepthSettings,
-    EmptyCellPolicy, InvalidDepthPolicy, RgbdImage,
+    depth_to_mm, instance_color, quantize_depth_mm, read_depth_png_mm, read_depth_png_mm_file,
+    read_png_ids, read_png_u16, render_depth, render_rgbd, write_depth_png_mm,
+    write_depth_png_mm_file, write_instances_png, write_instances_png_file, write_rgb_png_file,
+    Camera, DepthSample, DepthSettings, EmptyCellPolicy, InvalidDepthPolicy, RgbdImage,
 };
 pub use env::{Clearance, CollisionEnv};
 pub use error::EnvError;

@@ -15,6 +15,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+pub use ik::pose_from_array;
+
 use crate::BompError;
 
 /// bomp: time-optimal, jerk-limited, collision-free motion planning for bin picking.
@@ -146,7 +148,7 @@ pub(crate) fn write_json(
 }
 
 /// A pose as `[x, y, z, qx, qy, qz, qw]`.
-pub(crate) fn pose_to_array(pose: &nalgebra::Isometry3<f64>) -> [f64; 7] {
+pub fn pose_to_array(pose: &nalgebra::Isometry3<f64>) -> [f64; 7] {
     let t = pose.translation.vector;
     let q = pose.rotation.coords;
     [t.x, t.y, t.z, q.x, q.y, q.z, q.w]

@@ -2,15 +2,10 @@
 
 use std::path::PathBuf;
 
-use bomp_solvers::QpBackend;
-
 use super::{write_atomic, WorkcellArg};
-use crate::scene::{prepare_pick_with_images, BoxModel, Pick, PickSettings, Scene, SceneImages};
-use crate::trajectory_file::{trajectory_json, TrajectoryFileInput};
-use crate::{
-    BompError, JacobianMode, LoadedWorkcell, PlanReport, PlanStatus, Planner, PlannerSettings,
-    PlanningProblem, SearchMode, Workcell,
-};
+use crate::pipeline::{BackendKind, PlanOptions, ScenePlan, ScenePlanner};
+use crate::scene::{BoxModel, Scene, SceneImages};
+use crate::{BompError, JacobianMode, PlanStatus, SearchMode, Workcell};
 
 /// The QP backend to plan with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -121,21 +116,6 @@ pub enum JacobianArg {
     FiniteDifference,
 }
 
-fn plan_with<Q: QpBackend>(
-    cell: &LoadedWorkcell,
-    pick: &Pick,
-    problem: &PlanningProblem,
-    settings: PlannerSettings,
-    backend: Q,
-    warm: crate::warmstart::WarmStartChoice,
-) -> Result<PlanReport, BompError> {
-    warm.install(
-        Planner::new(cell.robot.clone(), pick.env.clone(), backend).with_settings(settings),
-    )
-    .plan(problem)
-    .map_err(|e| BompError::invalid("plan", e.to_string()))
-}
-
 pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
     let w = |out: &mut dyn std::io::Write, s: String| {
         writeln!(out, "{s}").map_err(|source| BompError::Io {
@@ -152,14 +132,12 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             ));
         }
     }
-    let kind = crate::warmstart::WarmStartKind::from(args.warm_start);
-    // Built (and a model file read) first, so that a wrong model fails before any planning.
-    let warm = kind.build(args.model.as_deref())?;
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
-    let scene = Scene::from_file(&args.scene)?;
     let box_model = BoxModel::from(args.box_model);
-    let images = SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
-    let settings = box_model.planner_settings(kind.planner_settings(PlannerSettings {
+    let options = PlanOptions {
+        backend: match args.backend {
+            BackendArg::Clarabel => BackendKind::Clarabel,
+            BackendArg::Osqp => BackendKind::Osqp,
+        },
         mode: match args.mode {
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,
@@ -168,49 +146,26 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             JacobianArg::Analytic => JacobianMode::Analytic,
             JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,
         },
-        ..PlannerSettings::default()
-    }));
-    let pick_settings = PickSettings {
-        inflation: settings.inflation,
-        tolerance: settings.acceptance_tolerance,
         box_model,
-        ..PickSettings::default()
+        warm_start: args.warm_start.into(),
+        model: args.model.clone(),
     };
-    let pick =
-        prepare_pick_with_images(&scene, &cell, &pick_settings, images.as_ref())?.map_err(|f| {
-            BompError::NoPick {
-                message: f.to_string(),
-            }
-        })?;
-    let problem = pick
-        .problem(&cell.robot)
-        .map_err(|e| BompError::invalid("problem", e.to_string()))?;
-    let report = match args.backend {
-        BackendArg::Clarabel => plan_with(
-            &cell,
-            &pick,
-            &problem,
-            settings.clone(),
-            bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
-            warm,
-        )?,
-        #[cfg(feature = "osqp")]
-        BackendArg::Osqp => plan_with(
-            &cell,
-            &pick,
-            &problem,
-            settings.clone(),
-            bomp_solvers::OsqpBackend::new(Default::default()),
-            warm,
-        )?,
-        #[cfg(not(feature = "osqp"))]
-        BackendArg::Osqp => {
-            return Err(BompError::invalid(
-                "--backend",
-                "this build has no OSQP backend; rebuild with `--features osqp` (needs cmake)",
-            ))
-        }
-    };
+    // Built (and a model file read) first, so that a wrong model fails before any planning.
+    let cell = std::sync::Arc::new(Workcell::load_optional(args.workcell.workcell.as_deref())?);
+    let planner = ScenePlanner::new(cell.clone(), options).map_err(|e| match e {
+        BompError::Invalid { what, message } if what == "backend" => BompError::Invalid {
+            what: "--backend".into(),
+            message,
+        },
+        other => other,
+    })?;
+    let scene = Scene::from_file(&args.scene)?;
+    let images = SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
+    let ScenePlan {
+        pick,
+        problem,
+        report,
+    } = planner.plan_scene(&scene, images.as_ref())?;
     let m = &report.metrics;
     w(out, format!("status     {}", report.status.as_str()))?;
     if let Some(d) = &report.detail {
@@ -261,18 +216,10 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             m.compute_s, m.qp_solves, m.qp_s, m.collision_s
         ),
     )?;
-    if let (Some(path), Some(t)) = (&args.out, &report.trajectory) {
-        let input = TrajectoryFileInput {
-            robot: &cell.robot,
-            capsules: problem.capsules(),
-            boxes: problem.boxes(),
-            box_model,
-            inflation: settings.inflation,
-            grasp: problem.grasp(),
-            metrics: &report.metrics,
-            sample_period: args.sample_period,
-        };
-        let doc = trajectory_json(t, &input);
+    if let (Some(path), Some(doc)) = (
+        &args.out,
+        planner.trajectory_document(&problem, &report, args.sample_period),
+    ) {
         write_atomic(
             path,
             &serde_json::to_string_pretty(&doc)
@@ -281,17 +228,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         w(out, format!("wrote      {}", path.display()))?;
     }
     if let (Some(path), Some(t)) = (&args.plot, &report.trajectory) {
-        let input = crate::plot::PlotInput {
-            trajectory: t,
-            robot: &cell.robot,
-            limits: bomp_robots::Robot::limits(&cell.robot),
-            capsules: problem.capsules(),
-            boxes: problem.boxes(),
-            tool_length: cell.spec.tool.length,
-            env: &pick.env,
-            bin: &scene.bin,
-        };
-        crate::plot::plot_plan(path, &input)?;
+        planner.plot(path, &pick.env, &scene.bin, &problem, t)?;
         w(out, format!("wrote      {}", path.display()))?;
     }
     if report.status != PlanStatus::Solved {

@@ -36,13 +36,15 @@ impl WarmStartChoice {
 }
 
 /// The warm starts the command line and the benchmark offer by name.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum WarmStartKind {
     /// [`LinearWarmStart`] at 160 ms (the paper's cold start).
     Linear,
     /// [`RuckigWarmStart`].
     Ruckig,
-    /// The learned start with the height map (the paper's BOMP), falling back to the linear one.
+    /// The learned start with the height map (the paper's BOMP), falling back to the linear one
+    /// (the default).
+    #[default]
     Learned,
     /// The learned start without the height map (the paper's BOMP-NH), falling back to the
     /// linear one.
