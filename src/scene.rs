@@ -146,6 +146,38 @@ impl Scene {
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(i, _)| i)
     }
+
+    /// The box to pick when the scene names none: the highest box (by its highest corner) that
+    /// can be lifted straight out — no other box lies over any part of it ([`covered_target`]
+    /// with `tolerance`, exact geometry) — else, when every box is covered, the topmost one
+    /// (its pick then ends [`PickFailure::TargetCovered`]). `None` for an empty bin.
+    ///
+    /// The paper prompts its segmenter with the highest point; in a settled pile that is
+    /// sometimes a tilted box a neighbour leans on, which cannot come out without dragging the
+    /// neighbour along. With the boxes known (simulated scenes) such a box is passed over, as a
+    /// cell's operator would; a camera-only pipeline needs its own visibility check for this.
+    pub fn pick_target(&self, tolerance: f64) -> Result<Option<usize>, BompError> {
+        let mut order: Vec<(usize, f64)> = self
+            .boxes
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let top = b
+                    .corners()
+                    .iter()
+                    .map(|p| p.z)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (i, top)
+            })
+            .collect();
+        order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        for &(i, _) in &order {
+            if covered_target(self, i, tolerance)?.is_none() {
+                return Ok(Some(i));
+            }
+        }
+        Ok(self.topmost_box())
+    }
 }
 
 /// How the grasped box is modelled for collisions.
@@ -590,7 +622,11 @@ pub fn prepare_pick_with_images(
     settings: &PickSettings,
     images: Option<&SceneImages>,
 ) -> Result<Result<Pick, PickFailure>, BompError> {
-    let Some(target) = scene.target_box.or_else(|| scene.topmost_box()) else {
+    let target = match scene.target_box {
+        Some(t) => Some(t),
+        None => scene.pick_target(settings.scene_tolerance)?,
+    };
+    let Some(target) = target else {
         return Ok(Err(PickFailure::NoBoxes));
     };
     if settings.box_model == BoxModel::Cuboid {

@@ -132,7 +132,7 @@ impl StageTimes {
 #[derive(Clone, Debug)]
 pub struct GeneratedScene {
     /// The scene file: bin, settled boxes, the height map from the depth image, the target box
-    /// (the topmost) and the goal configuration (the drop-off's). `goal_q` is absent only when the
+    /// (the highest box no other lies over, [`Scene::pick_target`]) and the goal configuration (the drop-off's). `goal_q` is absent only when the
     /// drop-off is unreachable.
     pub scene: Scene,
     /// The camera that took the images.
@@ -211,7 +211,7 @@ pub fn generate_scene(
         target_box: None,
         goal_q: None,
     };
-    scene.target_box = scene.topmost_box();
+    scene.target_box = scene.pick_target(PickSettings::default().scene_tolerance)?;
     let goal = dropoff_goal(cell);
     scene.goal_q = goal.as_ref().ok().cloned();
     let grasp = match goal {

@@ -62,7 +62,7 @@ fn generate_writes_valid_scenes_with_images_and_plan_runs_on_one() {
         assert!(!scene.boxes.is_empty());
         let hm = scene.heightmap.as_ref().expect("the height map is stored");
         assert_eq!((hm.rows, hm.cols), (30, 40));
-        assert_eq!(scene.target_box, scene.topmost_box());
+        assert_eq!(scene.target_box, scene.pick_target(0.005).unwrap());
         assert_eq!(scene.goal_q.as_ref().map(|g| g.len()), Some(6));
         let (w, h, depth) =
             bomp_environments::read_depth_png_mm_file(&out.join(format!("{stem}_depth.png")))

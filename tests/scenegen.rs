@@ -103,8 +103,8 @@ fn a_generated_scene_is_valid_deterministic_and_its_height_map_comes_from_depth(
     assert_eq!(back.format, SCENE_FORMAT);
     assert_eq!(back.boxes.len(), a.scene.boxes.len());
     back.validate().unwrap();
-    // target = topmost, goal = the drop-off's
-    assert_eq!(a.scene.target_box, a.scene.topmost_box());
+    // target = the highest box that is not covered, goal = the drop-off's
+    assert_eq!(a.scene.target_box, a.scene.pick_target(0.005).unwrap());
     assert!(a.scene.target_box.is_some());
     assert_eq!(a.scene.goal_q, Some(dropoff_goal(&cell).unwrap()));
     // the stored height map: 30 x 40 over the inner footprint, from the rendered depth
@@ -366,4 +366,53 @@ fn bad_scene_input_names_the_field() {
     let mut s = Scene::from_json_str(good, Path::new("good.json")).unwrap();
     s.target_box = Some(3);
     assert!(s.validate().unwrap_err().to_string().contains("target_box"));
+}
+
+/// A long box tilted 30° about y (its +x end up: the highest point of the scene) with a flat box
+/// lying just over its low end, and a third box apart.
+fn covered_by_a_neighbour() -> Scene {
+    let bin = Bin::default();
+    let f = bin.floor_z();
+    let (cx, cy) = (0.55, -0.1);
+    let q = UnitQuaternion::from_euler_angles(0.0, -30f64.to_radians(), 0.0);
+    let long = BoxObject {
+        size: [0.3, 0.1, 0.1],
+        position: [cx, cy, f + 0.12],
+        quaternion_xyzw: [q.i, q.j, q.k, q.w],
+    };
+    // Over the low end, 4.5 mm above the tilted top face at its highest point under the box.
+    let over = BoxObject::axis_aligned([0.06, 0.1, 0.03], [cx - 0.12, cy, f + 0.13 + 0.015]);
+    let apart = BoxObject::axis_aligned([0.1, 0.1, 0.05], [cx, cy + 0.3, f + 0.025]);
+    Scene {
+        format: SCENE_FORMAT.into(),
+        bin,
+        boxes: vec![long, over, apart],
+        heightmap: None,
+        target_box: None,
+        goal_q: None,
+    }
+}
+
+#[test]
+fn the_target_is_the_highest_box_no_other_lies_over() {
+    let mut scene = covered_by_a_neighbour();
+    assert_eq!(
+        scene.topmost_box(),
+        Some(0),
+        "the tilted box reaches highest"
+    );
+    assert!(
+        bomp::scene::covered_target(&scene, 0, 0.005)
+            .unwrap()
+            .is_some(),
+        "lifted straight up, the tilted box meets the box over its low end"
+    );
+    // The next highest, the box over it, comes out: it is the target.
+    assert_eq!(scene.pick_target(0.005).unwrap(), Some(1));
+    // Without it nothing covers the tilted box, which is the target again.
+    scene.boxes.remove(1);
+    assert_eq!(scene.pick_target(0.005).unwrap(), Some(0));
+    // An empty bin has no target.
+    scene.boxes.clear();
+    assert_eq!(scene.pick_target(0.005).unwrap(), None);
 }

@@ -13,7 +13,7 @@ def generate(count: int, seed: int, workcell: Optional["_bomp.Workcell"] = None)
     Each scene is a physics-settled bin after a random number of picks, rendered by the
     workcell's overhead camera: ``scene.heightmap`` (30 × 40, m), ``scene.depth`` (m, at the
     millimetre resolution of the written PNG), ``scene.instances``, ``scene.rgb``, the target
-    (the topmost box) and the goal. ``scene.grasp_feasible`` says whether a suction grasp was
+    (the highest box no other lies over) and the goal. ``scene.grasp_feasible`` says whether a suction grasp was
     found (scenes without one are returned too, as the command line writes them).
     """
     if count < 0:

@@ -532,7 +532,10 @@ fn show(args: ShowArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
     let scene = Scene::from_file(&args.scene)?;
     let settings = PickSettings::default();
     let map = scene.height_map(settings.rows, settings.cols)?;
-    let target = scene.target_box.or_else(|| scene.topmost_box());
+    let target = match scene.target_box {
+        Some(t) => Some(t),
+        None => scene.pick_target(settings.scene_tolerance)?,
+    };
     let name = args
         .scene
         .file_name()
