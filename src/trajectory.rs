@@ -378,16 +378,23 @@ impl Trajectory {
     /// Samples positions, velocities and accelerations every `period` seconds from 0 to the end
     /// (the end state is always included as the last sample).
     pub fn resample(&self, period: f64) -> Vec<State> {
+        self.sample_times(period)
+            .into_iter()
+            .map(|t| self.state_at(t))
+            .collect()
+    }
+
+    /// The times [`resample`](Self::resample) samples at, s: every `period` from 0, then the end
+    /// (just 0 and the end for a period that is not positive and finite).
+    pub fn sample_times(&self, period: f64) -> Vec<f64> {
         let dur = self.duration();
         if !(period.is_finite() && period > 0.0) {
-            return vec![self.state_at(0.0), self.state_at(dur)];
+            return vec![0.0, dur];
         }
         let count = (dur / period).floor() as usize;
-        let mut out: Vec<State> = (0..=count)
-            .map(|k| self.state_at(k as f64 * period))
-            .collect();
+        let mut out: Vec<f64> = (0..=count).map(|k| k as f64 * period).collect();
         if (count as f64 * period - dur).abs() > 1e-12 {
-            out.push(self.state_at(dur));
+            out.push(dur);
         }
         out
     }

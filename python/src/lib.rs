@@ -496,12 +496,7 @@ impl Trajectory {
                 "period: {period}; give a positive period in seconds"
             )));
         }
-        let dur = self.duration();
-        let count = (dur / period).floor() as usize;
-        let mut t: Vec<f64> = (0..=count).map(|k| k as f64 * period).collect();
-        if (count as f64 * period - dur).abs() > 1e-12 {
-            t.push(dur);
-        }
+        let t = self.file.trajectory().sample_times(period);
         Ok(Array1::from(t).into_pyarray(py).into_any())
     }
 
