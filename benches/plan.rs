@@ -111,5 +111,97 @@ fn scene_planner(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, plan, scene_planner);
+/// The grasped box's cuboid query (`CollisionEnv::contacts`, the 5 mm activation distance the
+/// planner linearizes with) at the poses of a real plan: the seed-7 scene's solved trajectory,
+/// sampled as the planner samples it (50 per segment, 800 in all). `all_samples` runs them all
+/// (criterion's time per element is the mean query); `median_query` is the one query whose own
+/// cost is the median of the 800, timed alone (the issue's "one cuboid query, median").
+fn cuboid_queries_along_a_plan(c: &mut Criterion) {
+    use bomp::pipeline::{PlanOptions, ScenePlanner};
+    use bomp::scene::SceneImages;
+    use bomp::scenegen::{generate_scene, scene_seed, ScenegenSettings};
+    use bomp_environments::{CollisionEnv, OrientedBox, QueryShape};
+    use bomp_robots::Robot;
+    let cell = std::sync::Arc::new(Workcell::default().load(std::path::Path::new(".")).unwrap());
+    let g = (0..6)
+        .map(|i| generate_scene(&cell, &ScenegenSettings::default(), scene_seed(7, i)).unwrap())
+        .find(|g| g.grasp.is_ok())
+        .expect("a scene of seed 7 with a feasible grasp");
+    let images = SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
+    let planner = ScenePlanner::new(cell.clone(), PlanOptions::default()).unwrap();
+    let plan = planner.plan_scene(&g.scene, Some(&images)).unwrap();
+    let traj = plan.report.trajectory.as_ref().expect("a solved plan");
+    let attached = &plan.pick.boxes[0];
+    let inflation = PickSettings::default().inflation;
+    let (n, per) = (traj.dof, 50);
+    let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
+    let mut queries = Vec::new();
+    for t in 0..traj.horizon() {
+        for k in 1..=per {
+            traj.eval_segment(t, k as f64 / per as f64, &mut q, &mut v);
+            let tip = cell.robot.tip_pose(&q).unwrap();
+            queries.push(QueryShape::Cuboid(OrientedBox {
+                pose: attached.world_pose(&tip),
+                half_extents: attached.half_extents,
+                radius: attached.radius + inflation,
+            }));
+        }
+    }
+    let env = &plan.pick.env;
+    let mut buf = Vec::with_capacity(256);
+    // Each query's own cost (best of 5 runs of 200 repetitions), to find the median one.
+    let mut cost: Vec<(f64, usize, usize)> = queries
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let best = (0..5)
+                .map(|_| {
+                    let t0 = std::time::Instant::now();
+                    for _ in 0..200 {
+                        env.contacts(black_box(s), 0.005, &mut buf);
+                    }
+                    t0.elapsed().as_secs_f64() / 200.0
+                })
+                .fold(f64::INFINITY, f64::min);
+            (best, buf.len(), i)
+        })
+        .collect();
+    cost.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pct = |p: f64| cost[((cost.len() - 1) as f64 * p).round() as usize];
+    let with_contacts = cost.iter().filter(|c| c.1 > 0).count();
+    eprintln!(
+        "cuboid queries along the plan: {} queries, {with_contacts} with contacts; cost p10 {:.3} µs, \
+         median {:.3} µs ({} contacts), p90 {:.3} µs, max {:.3} µs ({} contacts)",
+        cost.len(),
+        pct(0.1).0 * 1e6,
+        pct(0.5).0 * 1e6,
+        pct(0.5).1,
+        pct(0.9).0 * 1e6,
+        pct(1.0).0 * 1e6,
+        pct(1.0).1
+    );
+    let median = queries[pct(0.5).2];
+    let mut group = c.benchmark_group("cuboid_query_along_a_plan");
+    group.throughput(criterion::Throughput::Elements(queries.len() as u64));
+    group.bench_function("all_samples", |b| {
+        b.iter(|| {
+            let mut total = 0;
+            for s in &queries {
+                env.contacts(black_box(s), 0.005, &mut buf);
+                total += buf.len();
+            }
+            total
+        })
+    });
+    group.throughput(criterion::Throughput::Elements(1));
+    group.bench_function("median_query", |b| {
+        b.iter(|| {
+            env.contacts(black_box(&median), 0.005, &mut buf);
+            buf.len()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, plan, scene_planner, cuboid_queries_along_a_plan);
 criterion_main!(benches);

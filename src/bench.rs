@@ -433,7 +433,10 @@ pub fn load_pick(
     box_model: BoxModel,
 ) -> Result<LoadedPick, BompError> {
     let scene = Scene::from_file(path)?;
-    let images = SceneImages::load_beside(path, &cell.spec.camera.camera(&scene.bin)?)?;
+    // Decoded once: every method of the row carves from them.
+    let images = SceneImages::load_beside(path, &cell.spec.camera.camera(&scene.bin)?)?
+        .map(SceneImages::into_memory)
+        .transpose()?;
     let settings = PickSettings {
         box_model,
         ..PickSettings::default()

@@ -289,11 +289,7 @@ pub fn make_record(
 ) -> Result<Outcome, BompError> {
     let seed = scene_seed(settings.seed, index);
     let g = generate_scene(cell, &settings.scenegen, seed)?;
-    let images = SceneImages {
-        camera: g.camera,
-        depth: g.rgbd.depth.clone(),
-        instances: g.rgbd.instances.clone(),
-    };
+    let images = SceneImages::from_rgbd(&g.camera, &g.rgbd)?;
     let pick_settings = PickSettings {
         rows: settings.scenegen.rows,
         cols: settings.scenegen.cols,

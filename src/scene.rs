@@ -1,10 +1,11 @@
 //! Scene files (`bomp.scene.v1`) and the per-pick front end: target box, suction grasp, carving.
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use bomp_environments::{
     Bin, BoxObject, Camera, CapsuleHeightMapEnv, CapsuleModelSettings, ExactBoxScene,
-    ExactObstacle, GridSpec, HeightMap, HeightMapJson,
+    ExactObstacle, FrameSlices, GridSpec, HeightMap, HeightMapJson, InstanceFrame, PngFrame,
 };
 use bomp_robots::{AttachedBox, AttachedCapsule, GraspedBox, Robot, Tool};
 use nalgebra::{Point3, Vector3};
@@ -226,15 +227,24 @@ impl BoxModel {
 }
 
 /// The overhead frame a scene was rendered with (depth and per-pixel instance ids), for carving
-/// by the instance image.
+/// by the instance image: in memory, or the two PNG files beside the scene, read a row at a time
+/// when carving (see [`bomp_environments::frame`]).
 #[derive(Clone, Debug)]
 pub struct SceneImages {
     /// The camera that took it.
     pub camera: Camera,
-    /// z-depth, m (0 = invalid), row-major.
-    pub depth: Vec<f64>,
-    /// Instance ids: `i + 1` for `boxes[i]`, anything else for the bin, floor or nothing.
-    pub instances: Vec<u16>,
+    frame: Frame,
+}
+
+#[derive(Clone, Debug)]
+enum Frame {
+    /// z-depth in whole millimetres (0 = invalid) as the 16-bit PNG holds it, and the instance
+    /// ids (`i + 1` for `boxes[i]`, anything else for the bin, floor or nothing); row-major.
+    Memory {
+        depth_mm: Vec<u16>,
+        instances: Vec<u16>,
+    },
+    Files(PngFrame),
 }
 
 impl SceneImages {
@@ -248,11 +258,7 @@ impl SceneImages {
         camera: &Camera,
         rgbd: &bomp_environments::RgbdImage,
     ) -> Result<Self, BompError> {
-        let n = camera.width * camera.height;
-        if (rgbd.width, rgbd.height) != (camera.width, camera.height)
-            || rgbd.depth.len() != n
-            || rgbd.instances.len() != n
-        {
+        if (rgbd.width, rgbd.height) != (camera.width, camera.height) {
             return Err(BompError::invalid(
                 "images",
                 format!(
@@ -261,16 +267,42 @@ impl SceneImages {
                 ),
             ));
         }
+        let depth_mm = rgbd
+            .depth
+            .iter()
+            .map(|&d| bomp_environments::depth_to_mm(d))
+            .collect();
+        Self::from_pixels(camera, depth_mm, rgbd.instances.clone())
+    }
+
+    /// A frame from its pixels: depth in millimetres (0 = invalid) and instance ids, row-major.
+    ///
+    /// # Errors
+    /// An image that is not of the camera's size.
+    pub fn from_pixels(
+        camera: &Camera,
+        depth_mm: Vec<u16>,
+        instances: Vec<u16>,
+    ) -> Result<Self, BompError> {
+        FrameSlices::new(camera.width, camera.height, &depth_mm, &instances)
+            .map_err(|e| BompError::invalid("images", e.to_string()))?;
         Ok(SceneImages {
             camera: *camera,
-            depth: bomp_environments::quantize_depth_mm(&rgbd.depth),
-            instances: rgbd.instances.clone(),
+            frame: Frame::Memory {
+                depth_mm,
+                instances,
+            },
         })
     }
 
-    /// Loads `STEM_depth.png` (16-bit millimetres) and `STEM_instances.png` (8- or 16-bit ids)
-    /// beside the scene file `STEM.json`, when both exist; `Ok(None)` otherwise. The images must
-    /// be of the workcell camera's size.
+    /// The frame beside the scene file `STEM.json`: `STEM_depth.png` (16-bit millimetres) and
+    /// `STEM_instances.png` (8- or 16-bit ids), when both exist; `Ok(None)` otherwise. Only the
+    /// headers are read here (formats, and the workcell camera's size); carving decodes the
+    /// files a row at a time, so a plan holds no image. [`SceneImages::into_memory`] decodes
+    /// them once for a caller that uses them many times.
+    ///
+    /// # Errors
+    /// A file that cannot be read, is not of the expected format, or not of the camera's size.
     pub fn load_beside(scene_path: &Path, camera: &Camera) -> Result<Option<Self>, BompError> {
         let (Some(dir), Some(stem)) = (scene_path.parent(), scene_path.file_stem()) else {
             return Ok(None);
@@ -281,35 +313,104 @@ impl SceneImages {
         if !(dpath.is_file() && ipath.is_file()) {
             return Ok(None);
         }
-        let env_err = |p: &Path, e: bomp_environments::EnvError| BompError::Parse {
-            path: p.to_path_buf(),
-            message: e.to_string(),
-        };
-        let (w, h, depth) =
-            bomp_environments::read_depth_png_mm_file(&dpath).map_err(|e| env_err(&dpath, e))?;
-        let file = std::fs::File::open(&ipath).map_err(|source| BompError::Io {
-            action: "read",
-            path: ipath.clone(),
-            source,
-        })?;
-        let (wi, hi, instances) = bomp_environments::read_png_ids(std::io::BufReader::new(file))
-            .map_err(|e| env_err(&ipath, e))?;
-        for (p, (ww, hh)) in [(&dpath, (w, h)), (&ipath, (wi, hi))] {
-            if (ww, hh) != (camera.width, camera.height) {
-                return Err(BompError::Parse {
-                    path: p.clone(),
-                    message: format!(
-                        "is {ww}x{hh} pixels but the workcell camera is {}x{}",
-                        camera.width, camera.height
-                    ),
-                });
-            }
+        let frame = PngFrame::open(&dpath, &ipath).map_err(|e| image_error(&dpath, e))?;
+        let (w, h) = frame.size();
+        if (w, h) != (camera.width, camera.height) {
+            return Err(BompError::Parse {
+                path: dpath,
+                message: format!(
+                    "is {w}x{h} pixels but the workcell camera is {}x{}",
+                    camera.width, camera.height
+                ),
+            });
         }
         Ok(Some(SceneImages {
             camera: *camera,
-            depth,
-            instances,
+            frame: Frame::Files(frame),
         }))
+    }
+
+    /// The same frame decoded into memory (a frame already there is returned as it is).
+    ///
+    /// # Errors
+    /// Files that can no longer be read.
+    pub fn into_memory(self) -> Result<Self, BompError> {
+        match self.frame {
+            Frame::Memory { .. } => Ok(self),
+            Frame::Files(f) => {
+                let (depth_mm, instances) = f.read().map_err(|e| image_error(f.depth_path(), e))?;
+                Ok(SceneImages {
+                    camera: self.camera,
+                    frame: Frame::Memory {
+                        depth_mm,
+                        instances,
+                    },
+                })
+            }
+        }
+    }
+
+    /// The depth image in millimetres (0 = invalid) and the instance ids, row-major (decoded
+    /// from the files when they are not in memory).
+    ///
+    /// # Errors
+    /// Files that can no longer be read.
+    pub fn pixels(&self) -> Result<FramePixels<'_>, BompError> {
+        match &self.frame {
+            Frame::Memory {
+                depth_mm,
+                instances,
+            } => Ok(FramePixels {
+                depth_mm: Cow::Borrowed(depth_mm),
+                instances: Cow::Borrowed(instances),
+            }),
+            Frame::Files(f) => {
+                let (d, i) = f.read().map_err(|e| image_error(f.depth_path(), e))?;
+                Ok(FramePixels {
+                    depth_mm: Cow::Owned(d),
+                    instances: Cow::Owned(i),
+                })
+            }
+        }
+    }
+
+    /// The cells of `map` whose top is instance `target_id` ([`target_cells_from_frame`]).
+    fn target_cells(
+        &self,
+        map: &bomp_environments::HeightMap,
+        target_id: u16,
+        known: Option<(&[BoxObject], usize)>,
+        tolerance: f64,
+    ) -> Result<Vec<bomp_environments::CarvedCell>, bomp_environments::EnvError> {
+        use bomp_environments::target_cells_from_frame as cells;
+        match &self.frame {
+            Frame::Memory {
+                depth_mm,
+                instances,
+            } => {
+                let f =
+                    FrameSlices::new(self.camera.width, self.camera.height, depth_mm, instances)?;
+                cells(map, &f, &self.camera, target_id, known, tolerance)
+            }
+            Frame::Files(f) => cells(map, f, &self.camera, target_id, known, tolerance),
+        }
+    }
+}
+
+/// A frame's pixels ([`SceneImages::pixels`]), row-major.
+#[derive(Clone, Debug)]
+pub struct FramePixels<'a> {
+    /// z-depth, whole millimetres (0 = invalid).
+    pub depth_mm: Cow<'a, [u16]>,
+    /// Instance ids (`i + 1` for `boxes[i]`).
+    pub instances: Cow<'a, [u16]>,
+}
+
+/// An image file's error as a parse error of that file.
+fn image_error(path: &Path, e: bomp_environments::EnvError) -> BompError {
+    BompError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string(),
     }
 }
 
@@ -561,18 +662,16 @@ pub fn pick_environment(
         }
         BoxModel::Cuboid => {
             let cells = match images {
-                Some(img) => bomp_environments::target_cells_from_instances(
-                    env.height_map(),
-                    &img.depth,
-                    &img.instances,
-                    &img.camera,
-                    u16::try_from(target + 1).map_err(|_| {
-                        BompError::invalid("target_box", "too large for an instance id")
-                    })?,
-                    Some((&scene.boxes, target)),
-                    settings.carve_tolerance,
-                )
-                .map_err(env_err)?,
+                Some(img) => img
+                    .target_cells(
+                        env.height_map(),
+                        u16::try_from(target + 1).map_err(|_| {
+                            BompError::invalid("target_box", "too large for an instance id")
+                        })?,
+                        Some((&scene.boxes, target)),
+                        settings.carve_tolerance,
+                    )
+                    .map_err(env_err)?,
                 None => bomp_environments::target_cells_from_pose(
                     env.height_map(),
                     &scene.boxes,

@@ -372,16 +372,48 @@ fn the_instance_image_and_the_pose_carve_the_same_cells_on_rendered_scenes() {
     let mut compared = 0;
     for (name, s) in [("wall", against_wall()), ("wedged", wedged())] {
         let rgbd = bomp_environments::render_rgbd(&s.boxes, Some(&s.bin), &camera).unwrap();
-        let images = SceneImages {
-            camera,
-            depth: rgbd.depth.clone(),
-            instances: rgbd.instances.clone(),
-        };
+        let images = SceneImages::from_rgbd(&camera, &rgbd).unwrap();
         let settings = PickSettings::default();
         let by_pose = prepare_pick(&s, &cell, &settings).unwrap().unwrap();
         let by_image = prepare_pick_with_images(&s, &cell, &settings, Some(&images))
             .unwrap()
             .unwrap();
+        // The same frame written as PNG files and carved from them a row at a time (as
+        // `bomp plan` does) carves exactly the same cells to the same heights.
+        let dir = std::env::temp_dir().join(format!("bomp_frame_{}_{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (w, h) = (camera.width, camera.height);
+        bomp_environments::write_depth_png_mm_file(&dir.join("s_depth.png"), w, h, &rgbd.depth)
+            .unwrap();
+        bomp_environments::write_instances_png_file(
+            &dir.join("s_instances.png"),
+            w,
+            h,
+            &rgbd.instances,
+        )
+        .unwrap();
+        let files = SceneImages::load_beside(&dir.join("s.json"), &camera)
+            .unwrap()
+            .expect("both images beside the scene");
+        let by_file = prepare_pick_with_images(&s, &cell, &settings, Some(&files))
+            .unwrap()
+            .unwrap();
+        assert_eq!(by_file.carved, by_image.carved, "{name}");
+        for (r, c) in &by_file.carved {
+            assert_eq!(
+                by_file.env.height_map().height(*r, *c),
+                by_image.env.height_map().height(*r, *c)
+            );
+        }
+        let decoded = files.clone().into_memory().unwrap();
+        let (px, mem) = (decoded.pixels().unwrap(), images.pixels().unwrap());
+        assert!(px.depth_mm == mem.depth_mm && px.instances == mem.instances);
+        // A file truncated after loading is an error naming it, not a panic.
+        let bytes = std::fs::read(dir.join("s_depth.png")).unwrap();
+        std::fs::write(dir.join("s_depth.png"), &bytes[..bytes.len() / 2]).unwrap();
+        let err = prepare_pick_with_images(&s, &cell, &settings, Some(&files)).unwrap_err();
+        assert!(err.to_string().contains("s_depth.png"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
         let (a, b) = (&by_pose.carved, &by_image.carved);
         let common = a.iter().filter(|c| b.contains(c)).count();
         let union = a.len() + b.len() - common;

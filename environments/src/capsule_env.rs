@@ -846,6 +846,11 @@ impl CapsuleHeightMapEnv {
                     continue;
                 }
                 let (cx, cy) = self.center(r, c);
+                // The axis is at least the footprint gap from the core box: plain distance
+                // ≥ gap − R ≥ max_distance, and no move-up (that needs the axis within rc).
+                if q.footprint_gap(cx, cy) >= reach {
+                    continue;
+                }
                 if let Some(h) = q.column(cx, cy, z_bottom, top, self.radius, max_distance) {
                     let mut ct = h.contact(r * self.cols + c);
                     ct.support = self.is_support(r, c);

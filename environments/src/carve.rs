@@ -25,8 +25,9 @@
 //! where a neighbour reaches up beside the box is an obstacle like any other. Wall cells are never
 //! carved.
 
-use crate::depth::Camera;
+use crate::depth::{Camera, DepthSample};
 use crate::error::EnvError;
+use crate::frame::{FrameSlices, InstanceFrame};
 use crate::heightmap::{box_max_z_over_rect, box_min_z_over_rect, HeightMap};
 use crate::scene::BoxObject;
 
@@ -198,16 +199,37 @@ impl<'a> KnownBoxes<'a> {
     }
 }
 
-/// The cells of `map` whose top surface is the instance `target_id`, from a z-depth image (m,
-/// `0` or non-finite = invalid) and its per-pixel instance ids, both row-major of the camera's
-/// size (see the [module docs](self)). `known` is the scene's boxes and the target's index when
-/// the scene lists them: carved heights then come from the other boxes' exact geometry; with
-/// `None` (a camera alone) they drop to the highest other pixel of the cell or the floor, and no
-/// cell is marked a pure support.
-pub fn target_cells_from_instances(
+/// The cells of `map` whose top surface is the instance `target_id`, from a z-depth image (any
+/// [`DepthSample`]: metres as `f64`/`f32`, or the PNG's millimetres as `u16`; `0` or non-finite =
+/// invalid) and its per-pixel instance ids, both row-major of the camera's size (see the
+/// [module docs](self)). `known` is the scene's boxes and the target's index when the scene lists
+/// them: carved heights then come from the other boxes' exact geometry; with `None` (a camera
+/// alone) they drop to the highest other pixel of the cell or the floor, and no cell is marked a
+/// pure support. [`target_cells_from_frame`] does the same from any [`InstanceFrame`] (e.g. the
+/// PNG files, a row at a time).
+pub fn target_cells_from_instances<D: DepthSample>(
     map: &HeightMap,
-    depth: &[f64],
+    depth: &[D],
     instances: &[u16],
+    camera: &Camera,
+    target_id: u16,
+    known: Option<(&[BoxObject], usize)>,
+    tolerance: f64,
+) -> Result<Vec<CarvedCell>, EnvError> {
+    let frame = FrameSlices::new(camera.width, camera.height, depth, instances).map_err(|e| {
+        EnvError::field(
+            "carve.images",
+            format!("{e} (the camera is {}x{})", camera.width, camera.height),
+        )
+    })?;
+    target_cells_from_frame(map, &frame, camera, target_id, known, tolerance)
+}
+
+/// [`target_cells_from_instances`] from a frame visited row by row; the frame must be of the
+/// camera's size.
+pub fn target_cells_from_frame<F: InstanceFrame>(
+    map: &HeightMap,
+    frame: &F,
     camera: &Camera,
     target_id: u16,
     known: Option<(&[BoxObject], usize)>,
@@ -215,17 +237,15 @@ pub fn target_cells_from_instances(
 ) -> Result<Vec<CarvedCell>, EnvError> {
     check_tolerance(tolerance)?;
     camera.validate()?;
-    let expected = camera.width * camera.height;
-    for (what, len) in [("depth", depth.len()), ("instances", instances.len())] {
-        if len != expected {
-            return Err(EnvError::field(
-                format!("carve.{what}"),
-                format!(
-                    "has {len} pixels but the camera is {}x{} = {expected}",
-                    camera.width, camera.height
-                ),
-            ));
-        }
+    if frame.size() != (camera.width, camera.height) {
+        let (w, h) = frame.size();
+        return Err(EnvError::field(
+            "carve.images",
+            format!(
+                "are {w}x{h} pixels but the camera is {}x{}",
+                camera.width, camera.height
+            ),
+        ));
     }
     let known = match known {
         Some((boxes, target)) => Some(KnownBoxes::new(boxes, target)?),
@@ -234,10 +254,9 @@ pub fn target_cells_from_instances(
     let (rows, cols) = (map.rows(), map.cols());
     let mut tmax = vec![f64::NEG_INFINITY; rows * cols];
     let mut omax = vec![f64::NEG_INFINITY; rows * cols];
-    for v in 0..camera.height {
-        for u in 0..camera.width {
-            let k = v * camera.width + u;
-            let d = depth[k];
+    frame.for_each_row(&mut |v, depth, ids| {
+        for (u, (d, &id)) in depth.iter().zip(ids).enumerate() {
+            let d = d.metres();
             if !(d.is_finite() && d > 0.0) {
                 continue;
             }
@@ -245,14 +264,14 @@ pub fn target_cells_from_instances(
             let Some((r, c)) = map.cell_of(p.x, p.y) else {
                 continue;
             };
-            let slot = if instances[k] == target_id {
+            let slot = if id == target_id {
                 &mut tmax[r * cols + c]
             } else {
                 &mut omax[r * cols + c]
             };
             *slot = slot.max(p.z);
         }
-    }
+    })?;
     let floor = map.floor_z();
     let mut out = Vec::new();
     for r in 0..rows {

@@ -438,34 +438,8 @@ fn fill_empty_cells(
 /// Reads a 16-bit greyscale PNG of depth in millimetres (0 = invalid). Returns
 /// `(width, height, depth_in_metres)`, row-major; invalid pixels are returned as 0.0.
 pub fn read_depth_png_mm<R: Read>(reader: R) -> Result<(usize, usize, Vec<f64>), EnvError> {
-    let decoder = png::Decoder::new(reader);
-    let mut reader = decoder.read_info().map_err(|e| EnvError::Png {
-        reason: e.to_string(),
-    })?;
-    let info = reader.info();
-    if info.bit_depth != png::BitDepth::Sixteen || info.color_type != png::ColorType::Grayscale {
-        return Err(EnvError::Png {
-            reason: format!(
-                "expected 16-bit greyscale (millimetres), got {:?} {:?}",
-                info.bit_depth, info.color_type
-            ),
-        });
-    }
-    let (w, h) = (info.width as usize, info.height as usize);
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).map_err(|e| EnvError::Png {
-        reason: e.to_string(),
-    })?;
-    let line = frame.line_size;
-    let mut out = Vec::with_capacity(w * h);
-    for v in 0..h {
-        let row = &buf[v * line..v * line + 2 * w];
-        out.extend(
-            row.chunks_exact(2)
-                .map(|b| u16::from_be_bytes([b[0], b[1]]).metres()),
-        );
-    }
-    Ok((w, h, out))
+    let (w, h, mm) = read_png_grey(reader, false)?;
+    Ok((w, h, mm.into_iter().map(DepthSample::metres).collect()))
 }
 
 /// Reads a 16-bit millimetre depth PNG from a file (see [`read_depth_png_mm`]).
@@ -830,36 +804,116 @@ fn read_png_grey<R: Read>(
     reader: R,
     allow_8bit: bool,
 ) -> Result<(usize, usize, Vec<u16>), EnvError> {
-    let decoder = png::Decoder::new(reader);
-    let mut reader = decoder.read_info().map_err(png_err)?;
-    let info = reader.info();
-    let depth16 = match (info.bit_depth, info.color_type) {
-        (png::BitDepth::Sixteen, png::ColorType::Grayscale) => true,
-        (png::BitDepth::Eight, png::ColorType::Grayscale) if allow_8bit => false,
-        (b, c) => {
-            return Err(png_err(format!(
-                "expected {} greyscale, got {b:?} {c:?}",
-                if allow_8bit { "8- or 16-bit" } else { "16-bit" }
-            )))
-        }
-    };
-    let (w, h) = (info.width as usize, info.height as usize);
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).map_err(png_err)?;
-    let line = frame.line_size;
+    let mut rows = GreyPngRows::new(reader, allow_8bit)?;
+    let (w, h) = (rows.width(), rows.height());
     let mut out = Vec::with_capacity(w * h);
-    for v in 0..h {
-        if depth16 {
-            let row = &buf[v * line..v * line + 2 * w];
-            out.extend(
-                row.chunks_exact(2)
-                    .map(|b| u16::from_be_bytes([b[0], b[1]])),
-            );
-        } else {
-            out.extend(buf[v * line..v * line + w].iter().map(|b| u16::from(*b)));
-        }
+    let mut row = Vec::with_capacity(w);
+    while rows.next_row(&mut row)? {
+        out.extend_from_slice(&row);
     }
     Ok((w, h, out))
+}
+
+/// A greyscale PNG decoded one row at a time into `u16` values (16-bit; 8-bit widened when
+/// allowed), so that a caller that only needs a pass over the pixels never holds the image: the
+/// depth and instance images of a VGA frame are 0.6 MB each as `u16`, more than the planner's
+/// whole working set.
+pub struct GreyPngRows<R: Read> {
+    reader: png::Reader<R>,
+    width: usize,
+    height: usize,
+    depth16: bool,
+    /// Interlaced images arrive in Adam7 passes: the whole frame, decoded on the first row.
+    frame: Option<(Vec<u8>, usize)>,
+    next: usize,
+}
+
+impl<R: Read> GreyPngRows<R> {
+    /// Reads the header. 16-bit greyscale always; 8-bit greyscale when `allow_8bit`.
+    ///
+    /// # Errors
+    /// Not a PNG, or another colour type or bit depth.
+    pub fn new(reader: R, allow_8bit: bool) -> Result<Self, EnvError> {
+        let reader = png::Decoder::new(reader).read_info().map_err(png_err)?;
+        let info = reader.info();
+        let depth16 = match (info.bit_depth, info.color_type) {
+            (png::BitDepth::Sixteen, png::ColorType::Grayscale) => true,
+            (png::BitDepth::Eight, png::ColorType::Grayscale) if allow_8bit => false,
+            (b, c) => {
+                return Err(png_err(format!(
+                    "expected {} greyscale, got {b:?} {c:?}",
+                    if allow_8bit { "8- or 16-bit" } else { "16-bit" }
+                )))
+            }
+        };
+        let (width, height) = (info.width as usize, info.height as usize);
+        let frame = info.interlaced.then(|| (Vec::new(), 0));
+        Ok(GreyPngRows {
+            reader,
+            width,
+            height,
+            depth16,
+            frame,
+            next: 0,
+        })
+    }
+
+    /// Image width, pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Image height, pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Decodes the next row into `out` (cleared first; `width` values); `false` after the last.
+    ///
+    /// # Errors
+    /// A corrupt or truncated image.
+    pub fn next_row(&mut self, out: &mut Vec<u16>) -> Result<bool, EnvError> {
+        out.clear();
+        if self.next >= self.height {
+            return Ok(false);
+        }
+        let (w, depth16) = (self.width, self.depth16);
+        let mut push = |row: &[u8]| -> Result<(), EnvError> {
+            let need = if depth16 { 2 * w } else { w };
+            let row = row
+                .get(..need)
+                .ok_or_else(|| png_err("a row is shorter than the image width"))?;
+            if depth16 {
+                out.extend(
+                    row.chunks_exact(2)
+                        .map(|b| u16::from_be_bytes([b[0], b[1]])),
+                );
+            } else {
+                out.extend(row.iter().map(|b| u16::from(*b)));
+            }
+            Ok(())
+        };
+        match &mut self.frame {
+            Some((buf, line)) => {
+                if buf.is_empty() {
+                    buf.resize(self.reader.output_buffer_size(), 0);
+                    *line = self.reader.next_frame(buf).map_err(png_err)?.line_size;
+                }
+                let line = *line;
+                push(&buf[self.next * line..(self.next + 1) * line])?;
+            }
+            None => {
+                let row = self
+                    .reader
+                    .next_row()
+                    .map_err(png_err)?
+                    .ok_or_else(|| png_err("the image ends early"))?;
+                push(row.data())?;
+            }
+        }
+        self.next += 1;
+        Ok(true)
+    }
 }
 
 /// Writes an 8-bit RGB PNG (3 bytes per pixel, row-major) to a file, e.g. [`RgbdImage::rgb`].

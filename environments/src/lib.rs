@@ -83,6 +83,7 @@ pub mod depth;
 pub mod env;
 pub mod error;
 pub mod exact;
+pub mod frame;
 pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
@@ -92,17 +93,20 @@ pub mod sim;
 
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
 pub use carve::{
-    target_cells_from_instances, target_cells_from_pose, CarvedCell, DEFAULT_CARVE_TOLERANCE,
+    target_cells_from_frame, target_cells_from_instances, target_cells_from_pose, CarvedCell,
+    DEFAULT_CARVE_TOLERANCE,
 };
 pub use depth::{
     depth_to_mm, instance_color, quantize_depth_mm, read_depth_png_mm, read_depth_png_mm_file,
     read_png_ids, read_png_u16, render_depth, render_rgbd, write_depth_png_mm,
     write_depth_png_mm_file, write_instances_png, write_instances_png_file, write_rgb_png_file,
-    Camera, DepthSample, DepthSettings, EmptyCellPolicy, InvalidDepthPolicy, RgbdImage,
+    Camera, DepthSample, DepthSettings, EmptyCellPolicy, GreyPngRows, InvalidDepthPolicy,
+    RgbdImage,
 };
 pub use env::{Clearance, CollisionEnv};
 pub use error::EnvError;
 pub use exact::{ExactBoxScene, ExactObstacle, ExactProximity, VerifyShape};
+pub use frame::{FrameSlices, InstanceFrame, PngFrame, RowVisitor};
 pub use heightmap::{
     GridSpec, HeightMap, HeightMapJson, DEFAULT_COLS, DEFAULT_ROWS, DEFAULT_WALL_PADDING_CELLS,
 };

@@ -228,6 +228,11 @@ pub struct BoxColumnQuery {
     pub center: Point3<f64>,
     /// Rounding radius of the query.
     pub radius: f64,
+    /// Edge normals `(n_x, n_y)` of the core box's footprint (its projection on the xy plane, a
+    /// zonotope of the three projected half axes) with the footprint's half width along each;
+    /// `footprint_n` of them are used (an axis seen end-on projects to a point and has none).
+    footprint: [[f64; 3]; 3],
+    footprint_n: usize,
 }
 
 /// The result of [`BoxColumnQuery::column`] for one column.
@@ -312,7 +317,24 @@ impl BoxColumnQuery {
         let rt = m.transpose();
         let half_widths = m.abs() * b.half_extents;
         let o = b.pose.translation.vector;
+        // The footprint's generators are the half axes h_k·m_k projected on xy; its edges are
+        // parallel to them, so their normals are the separating directions of a point.
+        let gen: [[f64; 2]; 3] =
+            std::array::from_fn(|k| [m[(0, k)] * b.half_extents[k], m[(1, k)] * b.half_extents[k]]);
+        let mut footprint = [[0.0; 3]; 3];
+        let mut footprint_n = 0;
+        for g in &gen {
+            let len = g[0].hypot(g[1]);
+            if len > 1e-12 {
+                let n = [-g[1] / len, g[0] / len];
+                let support: f64 = gen.iter().map(|e| (n[0] * e[0] + n[1] * e[1]).abs()).sum();
+                footprint[footprint_n] = [n[0], n[1], support];
+                footprint_n += 1;
+            }
+        }
         BoxColumnQuery {
+            footprint,
+            footprint_n,
             rt,
             o,
             h: b.half_extents,
@@ -467,6 +489,26 @@ impl BoxColumnQuery {
             }
         }
         best
+    }
+
+    /// A lower bound of the horizontal distance from `(x, y)` to the core box's footprint (so of
+    /// the distance from any point of the vertical line through `(x, y)` to the core box), m;
+    /// ≤ 0 inside the footprint. It is the largest gap along the footprint's edge normals
+    /// (`|n·(p − c)| − support(n)`, each a lower bound by the supporting-line argument): a cheap
+    /// test that skips columns in the corners of the query window of a rotated box.
+    #[inline]
+    pub fn footprint_gap(&self, x: f64, y: f64) -> f64 {
+        let (dx, dy) = (x - self.o.x, y - self.o.y);
+        let mut gap = f64::NEG_INFINITY;
+        for f in &self.footprint[..self.footprint_n] {
+            gap = gap.max((f[0] * dx + f[1] * dy).abs() - f[2]);
+        }
+        if self.footprint_n == 0 {
+            // Every axis seen end-on cannot happen for a box in 3-D; a degenerate (zero-size)
+            // box is a point: the plain horizontal distance.
+            gap = dx.hypot(dy);
+        }
+        gap
     }
 
     /// Box-frame origin of the vertical line through `(cx, cy)`.
@@ -650,5 +692,60 @@ mod tests {
             OrientedBox::new(Isometry3::identity(), Vector3::new(0.1, 0.1, 0.1), -1.0).is_err()
         );
         assert!(OrientedBox::new(Isometry3::identity(), Vector3::zeros(), 0.0).is_ok());
+    }
+
+    #[test]
+    fn footprint_gap_bounds_the_distance_to_the_vertical_line() {
+        // Random boxes and points (seeded LCG): the gap never exceeds the true distance from the
+        // vertical line through the point to the core box (the minimum of g over all z), and for
+        // a box turned about z only it is exact beside a face.
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut tight = 0;
+        for k in 0..2000 {
+            let rot = if k % 2 == 0 {
+                UnitQuaternion::from_euler_angles(
+                    3.0 * (rnd() - 0.5),
+                    3.0 * (rnd() - 0.5),
+                    6.0 * rnd(),
+                )
+            } else {
+                UnitQuaternion::from_euler_angles(0.0, 0.0, 6.0 * rnd())
+            };
+            let h = [0.12 * rnd(), 0.08 * rnd(), 0.05 * rnd()];
+            let b = bx(rot, [rnd() - 0.5, rnd() - 0.5, rnd()], h, 0.0);
+            let q = BoxColumnQuery::new(&b);
+            let (x, y) = if k % 2 == 1 {
+                // Beside a face of the turned box (not a corner): the bound is the distance.
+                let (yaw, d, t) = (rot.euler_angles().2, 0.3 * rnd(), 2.0 * rnd() - 1.0);
+                let (c, sn) = (yaw.cos(), yaw.sin());
+                let (lx, ly) = (h[0] + d, t * h[1]);
+                (
+                    b.pose.translation.x + c * lx - sn * ly,
+                    b.pose.translation.y + sn * lx + c * ly,
+                )
+            } else {
+                (1.2 * (rnd() - 0.5), 1.2 * (rnd() - 0.5))
+            };
+            let p0 = q.line_origin(x, y);
+            let mut bp = [0.0; 6];
+            let n = q.breakpoints(&p0, &mut bp);
+            let true_d = g_at(&p0, &q.u, &q.h, q.argmin(&p0, &bp, n)).sqrt();
+            let gap = q.footprint_gap(x, y);
+            assert!(gap <= true_d + 1e-9, "{k}: gap {gap} > distance {true_d}");
+            if k % 2 == 1 && (gap - true_d).abs() < 1e-9 {
+                tight += 1;
+            }
+        }
+        assert_eq!(tight, 1000);
+        let b = bx(UnitQuaternion::identity(), [0.0; 3], [0.1, 0.05, 0.02], 0.0);
+        let q = BoxColumnQuery::new(&b);
+        assert!((q.footprint_gap(0.3, 0.0) - 0.2).abs() < 1e-12);
+        assert!(q.footprint_gap(0.0, 0.0) < 0.0);
     }
 }

@@ -18,6 +18,7 @@ use bomp::scenegen::{generate_scene, scene_seed, ScenegenSettings};
 use bomp::trajectory_file::TrajectoryFile;
 use bomp::verify::VerifySettings;
 use bomp::{LoadedWorkcell, PlanReport, PlanningProblem};
+use bomp_environments::DepthSample;
 use bomp_robots::{GraspedBox, InverseKinematics, Robot};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -262,7 +263,10 @@ impl Scene {
         let scene = RsScene::from_file(&path).map_err(py_err)?;
         let cell = cell_or_default(workcell)?;
         let camera = cell.spec.camera.camera(&scene.bin).map_err(py_err)?;
-        let images = SceneImages::load_beside(&path, &camera).map_err(py_err)?;
+        // Decoded once: a Python scene is planned and inspected many times.
+        let images = SceneImages::load_beside(&path, &camera)
+            .and_then(|i| i.map(SceneImages::into_memory).transpose())
+            .map_err(py_err)?;
         Ok(Self {
             images,
             ..Self::plain(scene)
@@ -315,21 +319,26 @@ impl Scene {
     /// The depth image, m (0 = invalid), a (height, width) array, when the scene has its
     /// rendered frame (generated, or read with images beside it; millimetre resolution).
     #[getter]
-    fn depth<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
-        self.images
-            .as_ref()
-            .map(|i| matrix(py, i.camera.height, i.camera.width, i.depth.clone()))
+    fn depth<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(i) = &self.images else {
+            return Ok(None);
+        };
+        let px = i.pixels().map_err(py_err)?;
+        let m: Vec<f64> = px.depth_mm.iter().map(|d| d.metres()).collect();
+        Ok(Some(matrix(py, i.camera.height, i.camera.width, m)))
     }
 
     /// The instance image (`i + 1` where a pixel sees box `i`, 0 elsewhere), when known.
     #[getter]
-    fn instances<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyAny>> {
-        self.images.as_ref().map(|i| {
-            Array2::from_shape_vec((i.camera.height, i.camera.width), i.instances.clone())
-                .expect("height x width ids")
-                .into_pyarray(py)
-                .into_any()
-        })
+    fn instances<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(i) = &self.images else {
+            return Ok(None);
+        };
+        let px = i.pixels().map_err(py_err)?;
+        let a =
+            Array2::from_shape_vec((i.camera.height, i.camera.width), px.instances.into_owned())
+                .map_err(|e| BompError::new_err(e.to_string()))?;
+        Ok(Some(a.into_pyarray(py).into_any()))
     }
 
     /// The colour image of a generated scene, a (height, width, 3) uint8 array.
