@@ -56,6 +56,9 @@ pub enum BompError {
     /// The robot layer rejected the input.
     #[error(transparent)]
     Robot(#[from] bomp_robots::RobotError),
+    /// Perception found no target in the image (or the image is unusable).
+    #[error("perception: {0}")]
+    Perception(#[from] bomp_environments::PerceptionError),
 }
 
 impl BompError {
@@ -70,6 +73,13 @@ impl BompError {
             BompError::NoPick { .. } => 7,
             BompError::NotSolved { .. } => 8,
             BompError::VerificationFailed { .. } => 1,
+            BompError::Perception(e) => {
+                use bomp_environments::PerceptionError as P;
+                match e {
+                    P::EmptyBin(_) | P::NoPlane(_) | P::NoSizeFits { .. } | P::Prompt(_) => 7,
+                    P::ImageSize(_) | P::NoValidDepth(_) | P::Settings(_) => 5,
+                }
+            }
         }
     }
 

@@ -34,6 +34,7 @@ pub mod bench;
 pub mod cli;
 pub mod dataset;
 mod error;
+pub mod perception;
 pub mod pipeline;
 mod plan_error;
 mod planner;

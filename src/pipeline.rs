@@ -228,11 +228,35 @@ impl ScenePlanner {
     /// [`BompError::NoPick`] when no pick can be set up (no boxes, no feasible grasp, an
     /// unreachable drop-off), and the errors of a malformed scene.
     pub fn prepare(&self, scene: &Scene, images: Option<&SceneImages>) -> Result<Pick, BompError> {
-        prepare_pick_with_images(scene, &self.cell, &self.pick_settings(), images)?.map_err(|f| {
+        self.prepare_with(scene, images, &self.pick_settings())
+    }
+
+    fn prepare_with(
+        &self,
+        scene: &Scene,
+        images: Option<&SceneImages>,
+        settings: &PickSettings,
+    ) -> Result<Pick, BompError> {
+        prepare_pick_with_images(scene, &self.cell, settings, images)?.map_err(|f| {
             BompError::NoPick {
                 message: f.to_string(),
             }
         })
+    }
+
+    /// Sets up and plans the pick of a scene built from a camera frame alone
+    /// ([`crate::perception::scene_from_camera`]): carving by the target's mask, knowing
+    /// nothing of the other boxes ([`PickSettings::camera_only`]).
+    ///
+    /// # Errors
+    /// As [`ScenePlanner::plan_scene`].
+    pub fn plan_camera_scene(
+        &self,
+        camera: &crate::perception::CameraScene,
+    ) -> Result<ScenePlan, BompError> {
+        let settings = crate::perception::camera_pick_settings(self.pick_settings());
+        let pick = self.prepare_with(&camera.scene, Some(&camera.images), &settings)?;
+        self.plan_pick(pick)
     }
 
     /// Sets up the pick of `scene` and plans it. A plan that ends unsolved is a report with
@@ -246,6 +270,10 @@ impl ScenePlanner {
         images: Option<&SceneImages>,
     ) -> Result<ScenePlan, BompError> {
         let pick = self.prepare(scene, images)?;
+        self.plan_pick(pick)
+    }
+
+    fn plan_pick(&self, pick: Pick) -> Result<ScenePlan, BompError> {
         let problem = pick
             .problem(&self.cell.robot)
             .map_err(|e| BompError::invalid("problem", e.to_string()))?;

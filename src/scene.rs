@@ -530,6 +530,10 @@ pub struct PickSettings {
     /// A target box penetrating another box, the floor or a wall deeper than this (exact
     /// geometry) makes the scene inconsistent, m (default: 0.005; settled physics leaves ≤ 2 mm).
     pub scene_tolerance: f64,
+    /// The scene's boxes are a camera's detection of the target alone (see
+    /// [`crate::perception`]): carving by the image then knows nothing of the other boxes, and
+    /// carved cells rest on the detected box's underside (default: false).
+    pub camera_only: bool,
 }
 
 impl Default for PickSettings {
@@ -543,6 +547,7 @@ impl Default for PickSettings {
             box_model: BoxModel::Cuboid,
             carve_tolerance: bomp_environments::DEFAULT_CARVE_TOLERANCE,
             scene_tolerance: 0.005,
+            camera_only: false,
         }
     }
 }
@@ -662,16 +667,29 @@ pub fn pick_environment(
         }
         BoxModel::Cuboid => {
             let cells = match images {
-                Some(img) => img
-                    .target_cells(
-                        env.height_map(),
-                        u16::try_from(target + 1).map_err(|_| {
-                            BompError::invalid("target_box", "too large for an instance id")
-                        })?,
-                        Some((&scene.boxes, target)),
-                        settings.carve_tolerance,
-                    )
-                    .map_err(env_err)?,
+                Some(img) => {
+                    let known = (!settings.camera_only).then_some((&scene.boxes[..], target));
+                    let mut cells = img
+                        .target_cells(
+                            env.height_map(),
+                            u16::try_from(target + 1).map_err(|_| {
+                                BompError::invalid("target_box", "too large for an instance id")
+                            })?,
+                            known,
+                            settings.carve_tolerance,
+                        )
+                        .map_err(env_err)?;
+                    if settings.camera_only {
+                        bomp_environments::rest_on_target(
+                            env.height_map(),
+                            &mut cells,
+                            &scene.boxes[target],
+                            settings.carve_tolerance,
+                        )
+                        .map_err(env_err)?;
+                    }
+                    cells
+                }
                 None => bomp_environments::target_cells_from_pose(
                     env.height_map(),
                     &scene.boxes,

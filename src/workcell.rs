@@ -38,6 +38,51 @@ pub struct Workcell {
     /// The overhead depth camera (default: DESIGN.md §5's, 1 m above the rim over the bin
     /// centre, looking straight down).
     pub camera: CameraSpec,
+    /// The boxes the cell handles (default: the paper's four sizes); perception matches what it
+    /// sees against them.
+    pub boxes: BoxesSpec,
+}
+
+/// The `[boxes]` section: the known box sizes.
+///
+/// ```toml
+/// [boxes]
+/// sizes = [[0.1016, 0.1016, 0.0508], [0.2286, 0.1524, 0.0762]]   # m, edges of each box
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoxesSpec {
+    /// Edge lengths of each known box, m (default: the paper's 4×4×2, 6×4×3, 7×5×2 and 9×6×3 in).
+    pub sizes: Vec<[f64; 3]>,
+}
+
+impl Default for BoxesSpec {
+    fn default() -> Self {
+        BoxesSpec {
+            sizes: bomp_environments::sim::PAPER_BOX_SIZES.to_vec(),
+        }
+    }
+}
+
+impl BoxesSpec {
+    /// Checks that there is at least one size and every edge is finite and > 0.
+    ///
+    /// # Errors
+    /// Names the first bad entry.
+    pub fn validate(&self) -> Result<(), BompError> {
+        if self.sizes.is_empty() {
+            return Err(BompError::invalid("boxes.sizes", "needs at least one size"));
+        }
+        for (i, s) in self.sizes.iter().enumerate() {
+            if !s.iter().all(|x| x.is_finite() && *x > 0.0) {
+                return Err(BompError::invalid(
+                    format!("boxes.sizes[{i}]"),
+                    format!("{s:?}: every edge must be finite and > 0"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// The `[camera]` section: a pinhole depth camera (see [`bomp_environments::Camera`] for the
@@ -186,6 +231,7 @@ impl Workcell {
             ));
         }
         self.camera_model()?;
+        self.boxes.validate()?;
         let (robot, reference_q) = self.robot.load(base_dir)?;
         Ok(LoadedWorkcell {
             spec: self.clone(),

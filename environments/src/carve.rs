@@ -303,3 +303,33 @@ pub fn target_cells_from_frame<F: InstanceFrame>(
     }
     Ok(out)
 }
+
+/// Camera-only carving ([`target_cells_from_instances`] with no known boxes) knows the target
+/// from its detection: each carved cell is raised to the target's lowest point over the cell —
+/// what the box rests on there is at most that high, so the plan must lift it off before moving
+/// it sideways — but never above the cell's height before carving; a cell left at the box's
+/// bottom is marked a support.
+///
+/// # Errors
+/// An invalid target box or tolerance.
+pub fn rest_on_target(
+    map: &HeightMap,
+    cells: &mut [CarvedCell],
+    target: &BoxObject,
+    tolerance: f64,
+) -> Result<(), EnvError> {
+    check_tolerance(tolerance)?;
+    target.validate(0)?;
+    let corners = target.corners();
+    let (pose, half) = (target.pose(), target.half_extents());
+    for c in cells.iter_mut() {
+        let Some(under) = box_min_z_over_rect(&corners, &pose, &half, rect_of(map, c.row, c.col))
+        else {
+            continue;
+        };
+        let old = map.height(c.row, c.col).unwrap_or(c.height);
+        c.height = c.height.max(under).min(old);
+        c.support = c.height <= under + tolerance;
+    }
+    Ok(())
+}

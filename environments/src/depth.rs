@@ -916,6 +916,38 @@ impl<R: Read> GreyPngRows<R> {
     }
 }
 
+/// Reads an 8-bit RGB PNG file (as [`write_rgb_png_file`] writes it): `(width, height, rgb)`,
+/// 3 bytes per pixel, row-major.
+///
+/// # Errors
+/// A file that cannot be read, or not an 8-bit RGB PNG.
+pub fn read_rgb_png_file(path: &Path) -> Result<(usize, usize, Vec<u8>), EnvError> {
+    let f = std::fs::File::open(path).map_err(|source| EnvError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut reader = png::Decoder::new(std::io::BufReader::new(f))
+        .read_info()
+        .map_err(png_err)?;
+    let info = reader.info();
+    if (info.bit_depth, info.color_type) != (png::BitDepth::Eight, png::ColorType::Rgb) {
+        return Err(png_err(format!(
+            "{}: expected 8-bit RGB, got {:?} {:?}",
+            path.display(),
+            info.bit_depth,
+            info.color_type
+        )));
+    }
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut buf = vec![0u8; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).map_err(png_err)?;
+    let mut out = Vec::with_capacity(3 * w * h);
+    for v in 0..h {
+        out.extend_from_slice(&buf[v * frame.line_size..v * frame.line_size + 3 * w]);
+    }
+    Ok((w, h, out))
+}
+
 /// Writes an 8-bit RGB PNG (3 bytes per pixel, row-major) to a file, e.g. [`RgbdImage::rgb`].
 pub fn write_rgb_png_file(
     path: &Path,

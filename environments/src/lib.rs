@@ -87,18 +87,19 @@ pub mod frame;
 pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
+pub mod perception;
 pub mod scene;
 pub mod shape;
 pub mod sim;
 
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
 pub use carve::{
-    target_cells_from_frame, target_cells_from_instances, target_cells_from_pose, CarvedCell,
-    DEFAULT_CARVE_TOLERANCE,
+    rest_on_target, target_cells_from_frame, target_cells_from_instances, target_cells_from_pose,
+    CarvedCell, DEFAULT_CARVE_TOLERANCE,
 };
 pub use depth::{
     depth_to_mm, instance_color, quantize_depth_mm, read_depth_png_mm, read_depth_png_mm_file,
-    read_png_ids, read_png_u16, render_depth, render_rgbd, write_depth_png_mm,
+    read_png_ids, read_png_u16, read_rgb_png_file, render_depth, render_rgbd, write_depth_png_mm,
     write_depth_png_mm_file, write_instances_png, write_instances_png_file, write_rgb_png_file,
     Camera, DepthSample, DepthSettings, EmptyCellPolicy, GreyPngRows, InvalidDepthPolicy,
     RgbdImage,
@@ -113,6 +114,9 @@ pub use heightmap::{
 pub use mesh::{
     load_mesh_file, parse_obj, parse_stl, MeshSceneEnv, Primitive, PrimitiveList, PrimitiveShape,
     SceneObject, PRIMITIVES_FORMAT,
+};
+pub use perception::{
+    DetectedBox, Detection, Perceived, Perception, PerceptionError, PerceptionSettings,
 };
 pub use scene::{validate_boxes, Bin, BoxObject};
 pub use shape::{

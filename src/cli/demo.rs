@@ -20,6 +20,11 @@ pub struct DemoArgs {
     /// The warm start (default: the learned one with the shipped model).
     #[arg(long, value_enum, default_value_t = super::plan::WarmStartArg::Learned)]
     pub warm_start: super::plan::WarmStartArg,
+    /// Plan from the camera alone: render the bin with the workcell camera, perceive the target
+    /// from the depth and colour images, and plan with no box list (judged against the true
+    /// boxes afterwards).
+    #[arg(long)]
+    pub from_camera: bool,
 }
 
 pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
@@ -45,6 +50,9 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             scene.bin.inner_size[2]
         ),
     )?;
+    if args.from_camera {
+        return from_camera(&args, cell, &scene, out);
+    }
     let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
         Ok(p) => p,
         Err(why) => {
@@ -172,6 +180,113 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         };
         crate::plot::plot_plan(&png, &input)?;
         w(out, format!("wrote     {}", png.display()))?;
+    }
+    Ok(())
+}
+
+/// `bomp demo --from-camera`: render, perceive, plan with no box list, judge against the truth.
+fn from_camera(
+    args: &DemoArgs,
+    cell: crate::LoadedWorkcell,
+    truth: &Scene,
+    out: &mut dyn std::io::Write,
+) -> Result<(), BompError> {
+    let w = |out: &mut dyn std::io::Write, s: String| {
+        writeln!(out, "{s}").map_err(|source| BompError::Io {
+            action: "write",
+            path: "<stdout>".into(),
+            source,
+        })
+    };
+    let camera = cell.spec.camera.camera(&truth.bin)?;
+    let frame = bomp_environments::render_rgbd(&truth.boxes, Some(&truth.bin), &camera)
+        .map_err(|e| BompError::invalid("render", e.to_string()))?;
+    let depth_mm: Vec<u16> = frame
+        .depth
+        .iter()
+        .map(|&d| bomp_environments::depth_to_mm(d))
+        .collect();
+    let cell = std::sync::Arc::new(cell);
+    let cs =
+        crate::perception::scene_from_camera(&cell, depth_mm.clone(), Some(&frame.rgb), 30, 40)?;
+    let t = &cs.perceived.detection.target;
+    let check =
+        crate::perception::check_detection(truth, &frame.instances, camera.width, &cs.perceived)?;
+    w(out, format!("camera    {}x{} depth + colour rendered; perceived box {:.4} x {:.4} x {:.4} m at [{:.3}, {:.3}, {:.3}], {} face(s)", camera.width, camera.height, t.size[0], t.size[1], t.size[2], t.position[0], t.position[1], t.position[2], t.faces_seen))?;
+    w(
+        out,
+        format!(
+            "truth     box {} under the prompt{}; centre off by {:.1} mm, axes by {:.1}°, size {}",
+            check.detected.map_or("none".into(), |d| d.to_string()),
+            if check.target_ok {
+                " (a topmost box)"
+            } else {
+                " (NOT the topmost box)"
+            },
+            check.centre_error * 1e3,
+            check.angle_error_deg,
+            if check.size_ok { "right" } else { "WRONG" }
+        ),
+    )?;
+    let planner = crate::pipeline::ScenePlanner::new(
+        cell.clone(),
+        crate::pipeline::PlanOptions {
+            warm_start: args.warm_start.into(),
+            ..Default::default()
+        },
+    )?;
+    let plan = planner.plan_camera_scene(&cs)?;
+    w(out, format!("status    {}", plan.report.status.as_str()))?;
+    if let Some(tr) = &plan.report.trajectory {
+        w(
+            out,
+            format!(
+                "motion    {:.3} s ({} segments of {:.1} ms)",
+                tr.duration(),
+                tr.horizon(),
+                tr.t_step * 1e3
+            ),
+        )?;
+    }
+    w(
+        out,
+        format!(
+            "compute   {:.3} s, {} QP solves",
+            plan.report.metrics.compute_s, plan.report.metrics.qp_solves
+        ),
+    )?;
+    let verdict = super::perceive::judge(truth, None, &cell, &plan, check.detected)?;
+    w(out, format!("judged    against the true boxes: {verdict}"))?;
+    std::fs::create_dir_all(&args.out).map_err(|source| BompError::Io {
+        action: "write",
+        path: args.out.clone(),
+        source,
+    })?;
+    let write_json = |path: &std::path::Path, text: String| -> Result<(), BompError> {
+        write_atomic(path, &text)
+    };
+    let to = |e: serde_json::Error| BompError::invalid("output", e.to_string());
+    let p = args.out.join("scene.json");
+    write_json(&p, serde_json::to_string_pretty(&cs.scene).map_err(to)?)?;
+    w(out, format!("wrote     {}", p.display()))?;
+    let p = args.out.join("detection.json");
+    write_json(
+        &p,
+        serde_json::to_string_pretty(&cs.perceived.detection).map_err(to)?,
+    )?;
+    w(out, format!("wrote     {}", p.display()))?;
+    let p = args.out.join("perception.png");
+    super::perceive::draw(&p, &depth_mm, &camera, &cs.perceived)?;
+    w(out, format!("wrote     {}", p.display()))?;
+    if let Some(doc) = planner.trajectory_document(&plan.problem, &plan.report, None) {
+        let p = args.out.join("trajectory.json");
+        write_json(&p, serde_json::to_string_pretty(&doc).map_err(to)?)?;
+        w(out, format!("wrote     {}", p.display()))?;
+    }
+    if let Some(tr) = &plan.report.trajectory {
+        let p = args.out.join("plan.png");
+        planner.plot(&p, &plan.pick.env, &cs.scene.bin, &plan.problem, tr)?;
+        w(out, format!("wrote     {}", p.display()))?;
     }
     Ok(())
 }

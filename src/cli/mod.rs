@@ -5,6 +5,7 @@ mod dataset;
 mod demo;
 mod fk;
 mod ik;
+mod perceive;
 mod plan;
 mod scenes;
 #[cfg(feature = "learned")]
@@ -77,6 +78,9 @@ pub enum Command {
     Dataset(dataset::DatasetArgs),
     /// Plan a scene's pick and write the trajectory file.
     Plan(plan::PlanArgs),
+    /// The target box from a depth image (size, pose, mask), or perception judged on a folder
+    /// of scenes against their true boxes.
+    Perceive(perceive::PerceiveArgs),
     /// Check a trajectory file against its scene: dynamics, limits, endpoints, collisions.
     Verify(verify::VerifyArgs),
     /// Forward kinematics: the tip pose for a joint configuration.
@@ -108,6 +112,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
         Command::Dataset(args) => dataset::run(args, quiet, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
+        Command::Perceive(args) => perceive::run(args, quiet, out),
         Command::Verify(args) => verify::run(args, out),
         Command::Ik(args) => ik::run(args, out),
         Command::Scenes(args) => scenes::run(args, quiet, out),

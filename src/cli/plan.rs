@@ -20,8 +20,24 @@ pub enum BackendArg {
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
     /// Scene file (`bomp.scene.v1`).
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "depth",
+        conflicts_with = "depth"
+    )]
+    pub scene: Option<PathBuf>,
+    /// Plan from a camera alone: a depth image (16-bit PNG, millimetres, the workcell camera's
+    /// size). The target is perceived, the height map built from the image; no box list.
     #[arg(long, value_name = "FILE")]
-    pub scene: PathBuf,
+    pub depth: Option<PathBuf>,
+    /// With `--depth`: the frame's colour image (8-bit RGB PNG).
+    #[arg(long, value_name = "FILE", requires = "depth")]
+    pub rgb: Option<PathBuf>,
+    /// With `--depth`: also write the scene built from the camera (the perceived target as its
+    /// only box) and the detection (`bomp.detection.v1`) beside it.
+    #[arg(long, value_name = "FILE", requires = "depth")]
+    pub scene_out: Option<PathBuf>,
     /// Where to write the trajectory (`bomp.trajectory.v1`); default: only the summary.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -159,13 +175,57 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         },
         other => other,
     })?;
-    let scene = Scene::from_file(&args.scene)?;
-    let images = SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
+    let (scene, images, plan) = match (&args.scene, &args.depth) {
+        (Some(path), _) => {
+            let scene = Scene::from_file(path)?;
+            let images = SceneImages::load_beside(path, &cell.spec.camera.camera(&scene.bin)?)?;
+            let plan = planner.plan_scene(&scene, images.as_ref())?;
+            (scene, images, plan)
+        }
+        (None, Some(depth)) => {
+            let (d, rgb) = crate::perception::read_frame(&cell, depth, args.rgb.as_deref())?;
+            let cs = crate::perception::scene_from_camera(&cell, d, rgb.as_deref(), 30, 40)?;
+            let t = &cs.perceived.detection.target;
+            w(
+                out,
+                format!(
+                    "perceived  box {:.4} x {:.4} x {:.4} m at [{:.3}, {:.3}, {:.3}] ({} face(s), match error {:.3})",
+                    t.size[0], t.size[1], t.size[2], t.position[0], t.position[1], t.position[2],
+                    t.faces_seen, t.match_error
+                ),
+            )?;
+            if let Some(p) = &args.scene_out {
+                let text = serde_json::to_string_pretty(&cs.scene)
+                    .map_err(|e| BompError::invalid("scene", e.to_string()))?;
+                write_atomic(p, &text)?;
+                let det = p.with_file_name(format!(
+                    "{}_detection.json",
+                    p.file_stem()
+                        .map_or("scene".into(), |s| s.to_string_lossy())
+                ));
+                let text = serde_json::to_string_pretty(&cs.perceived.detection)
+                    .map_err(|e| BompError::invalid("detection", e.to_string()))?;
+                write_atomic(&det, &text)?;
+                w(
+                    out,
+                    format!("wrote      {} and {}", p.display(), det.display()),
+                )?;
+            }
+            let plan = planner.plan_camera_scene(&cs)?;
+            (cs.scene, Some(cs.images), plan)
+        }
+        (None, None) => {
+            return Err(BompError::invalid(
+                "--scene",
+                "give a scene file or --depth FILE",
+            ))
+        }
+    };
     let ScenePlan {
         pick,
         problem,
         report,
-    } = planner.plan_scene(&scene, images.as_ref())?;
+    } = plan;
     let m = &report.metrics;
     w(out, format!("status     {}", report.status.as_str()))?;
     if let Some(d) = &report.detail {
@@ -177,7 +237,9 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             "box model  {} ({} cells carved{})",
             box_model.as_str(),
             pick.carved.len(),
-            if images.is_some() {
+            if args.depth.is_some() {
+                ", from the perceived mask"
+            } else if images.is_some() {
                 ", from the instance image"
             } else {
                 ""

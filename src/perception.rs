@@ -1,0 +1,226 @@
+//! Planning from a camera alone: one depth image (and colour, when there is one) becomes a
+//! scene whose only box is the perceived target, with the height map from the image and the
+//! target's mask as its instance image, so the pick is set up, carved and planned as any other
+//! (see [`bomp_environments::perception`] for the pipeline, and [`PickSettings::camera_only`]
+//! for how carving treats what the camera cannot see).
+//!
+//! Also here: [`check_detection`], a detection judged against a scene's true boxes (the
+//! acceptance numbers of `bomp perceive --scenes`).
+
+use std::path::Path;
+
+use bomp_environments::perception::{Perceived, Perception, PerceptionSettings};
+use bomp_environments::{BoxObject, GridSpec, HeightMap, HeightMapJson};
+use serde::Serialize;
+
+use crate::scene::{PickSettings, Scene, SceneImages};
+use crate::scenegen::ScenegenSettings;
+use crate::{BompError, LoadedWorkcell};
+
+/// The perception pipeline of a workcell: its camera, bin and `[boxes] sizes`.
+///
+/// # Errors
+/// Invalid sizes.
+pub fn perception_for(cell: &LoadedWorkcell) -> Result<Perception, BompError> {
+    Ok(Perception::new(PerceptionSettings {
+        sizes: cell.spec.boxes.sizes.clone(),
+        ..PerceptionSettings::default()
+    })?)
+}
+
+/// A scene built from a camera frame.
+#[derive(Clone, Debug)]
+pub struct CameraScene {
+    /// The scene: the bin, the perceived target as its only box (`target_box` 0), the height map
+    /// from the depth image.
+    pub scene: Scene,
+    /// The depth image and the target's mask as the instance image (id 1).
+    pub images: SceneImages,
+    /// What perception found.
+    pub perceived: Perceived,
+}
+
+/// The pick settings for a [`CameraScene`]: `base` with [`PickSettings::camera_only`].
+pub fn camera_pick_settings(base: PickSettings) -> PickSettings {
+    PickSettings {
+        camera_only: true,
+        ..base
+    }
+}
+
+/// Reads a 16-bit millimetre depth PNG and, optionally, an 8-bit RGB PNG, both of the workcell
+/// camera's size.
+///
+/// # Errors
+/// Unreadable files, wrong formats, or the wrong size for the camera.
+pub fn read_frame(
+    cell: &LoadedWorkcell,
+    depth: &Path,
+    rgb: Option<&Path>,
+) -> Result<(Vec<u16>, Option<Vec<u8>>), BompError> {
+    let camera = cell.spec.camera.camera(&cell.spec.bin)?;
+    let parse = |p: &Path, e: bomp_environments::EnvError| BompError::Parse {
+        path: p.to_path_buf(),
+        message: e.to_string(),
+    };
+    let f = std::fs::File::open(depth).map_err(|source| BompError::Io {
+        action: "read",
+        path: depth.to_path_buf(),
+        source,
+    })?;
+    let (w, h, d) =
+        bomp_environments::read_png_u16(std::io::BufReader::new(f)).map_err(|e| parse(depth, e))?;
+    let size_err = |p: &Path, w: usize, h: usize| BompError::Parse {
+        path: p.to_path_buf(),
+        message: format!(
+            "is {w}x{h} pixels but the workcell camera is {}x{}",
+            camera.width, camera.height
+        ),
+    };
+    if (w, h) != (camera.width, camera.height) {
+        return Err(size_err(depth, w, h));
+    }
+    let rgb = match rgb {
+        None => None,
+        Some(p) => {
+            let (w, h, c) = bomp_environments::read_rgb_png_file(p).map_err(|e| parse(p, e))?;
+            if (w, h) != (camera.width, camera.height) {
+                return Err(size_err(p, w, h));
+            }
+            Some(c)
+        }
+    };
+    Ok((d, rgb))
+}
+
+/// The scene of a camera frame: perceive the target, build the height map (`rows × cols`, the
+/// scene generator's depth conversion), and use the mask as the instance image.
+///
+/// # Errors
+/// Perception errors (an empty bin, no face, no size fits, bad images), height-map errors.
+pub fn scene_from_camera(
+    cell: &LoadedWorkcell,
+    depth_mm: Vec<u16>,
+    rgb: Option<&[u8]>,
+    rows: usize,
+    cols: usize,
+) -> Result<CameraScene, BompError> {
+    let bin = cell.spec.bin;
+    let camera = cell.spec.camera.camera(&bin)?;
+    let perceived = perception_for(cell)?.perceive(&depth_mm, rgb, &camera, &bin)?;
+    let spec = GridSpec::for_bin(&bin, rows, cols)
+        .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
+    let map = HeightMap::from_depth(
+        &depth_mm,
+        &camera,
+        &spec,
+        &ScenegenSettings::default().depth,
+    )
+    .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
+    let ids: Vec<u16> = perceived.mask.iter().map(|&m| u16::from(m)).collect();
+    let images = SceneImages::from_pixels(&camera, depth_mm, ids)?;
+    let scene = Scene {
+        format: crate::scene::SCENE_FORMAT.into(),
+        bin,
+        boxes: vec![perceived.detection.target.to_box()],
+        heightmap: Some(HeightMapJson::from(map)),
+        target_box: Some(0),
+        goal_q: None,
+    };
+    scene.validate().map_err(|e| {
+        BompError::Perception(bomp_environments::PerceptionError::NoPlane(format!(
+            "the fitted box is not a box in the bin ({e})"
+        )))
+    })?;
+    Ok(CameraScene {
+        scene,
+        images,
+        perceived,
+    })
+}
+
+/// Two boxes whose highest corners are this close (m) are both "the topmost" (a millimetre depth
+/// image cannot order them).
+pub const TOP_TIE: f64 = 0.002;
+
+fn highest_corner(b: &BoxObject) -> f64 {
+    b.corners()
+        .iter()
+        .map(|p| p.z)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// A detection judged against the scene's true boxes.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DetectionCheck {
+    /// The true topmost box (highest corner).
+    pub topmost: usize,
+    /// The box under the prompt pixel (the true instance image), if any.
+    pub detected: Option<usize>,
+    /// The detected box is a topmost one: its highest corner within [`TOP_TIE`] of the highest
+    /// corner of all (flat boxes on one layer tie to the millimetre, below the depth image's
+    /// resolution).
+    pub target_ok: bool,
+    /// How far the detected box's highest corner is below the highest of all, m.
+    pub top_gap: f64,
+    /// The size is the true size as a set of three edges (each within 3 mm).
+    pub size_ok: bool,
+    /// Distance between the detected and the true centre, m.
+    pub centre_error: f64,
+    /// Orientation error modulo the box's symmetries, degrees (see [`axis_error_deg`]).
+    pub angle_error_deg: f64,
+}
+
+impl DetectionCheck {
+    /// Target, size, centre ≤ 1 cm and orientation ≤ 5° all right.
+    pub fn all_ok(&self) -> bool {
+        self.target_ok && self.size_ok && self.centre_error <= 0.01 && self.angle_error_deg <= 5.0
+    }
+}
+
+fn sorted(mut s: [f64; 3]) -> [f64; 3] {
+    s.sort_by(f64::total_cmp);
+    s
+}
+
+pub use bomp_environments::perception::axis_error_deg;
+
+/// Judges `perceived` against `truth` (the scene's true boxes) with its true instance image
+/// (`instances[v · width + u]` = `i + 1` for box `i`), `width` pixels wide.
+///
+/// # Errors
+/// A scene with no boxes, or an instance image too small for the prompt.
+pub fn check_detection(
+    truth: &Scene,
+    instances: &[u16],
+    width: usize,
+    perceived: &Perceived,
+) -> Result<DetectionCheck, BompError> {
+    let topmost = truth
+        .topmost_box()
+        .ok_or_else(|| BompError::invalid("scene", "has no boxes to check against"))?;
+    let [u, v] = perceived.detection.prompt_pixel;
+    let id = *instances
+        .get(v * width + u)
+        .ok_or_else(|| BompError::invalid("instances", "smaller than the prompt pixel"))?;
+    let detected = (id >= 1 && usize::from(id) <= truth.boxes.len()).then(|| usize::from(id) - 1);
+    let det = perceived.detection.target.to_box();
+    // Judged against the box perception looked at (the topmost when target_ok).
+    let reference = &truth.boxes[detected.unwrap_or(topmost)];
+    let size_ok = sorted(det.size)
+        .iter()
+        .zip(sorted(reference.size))
+        .all(|(a, b)| (a - b).abs() <= 0.003);
+    let top_gap = detected.map_or(f64::INFINITY, |d| {
+        highest_corner(&truth.boxes[topmost]) - highest_corner(&truth.boxes[d])
+    });
+    Ok(DetectionCheck {
+        topmost,
+        detected,
+        target_ok: top_gap <= TOP_TIE,
+        top_gap,
+        size_ok,
+        centre_error: (det.pose().translation.vector - reference.pose().translation.vector).norm(),
+        angle_error_deg: axis_error_deg(reference, &det),
+    })
+}
