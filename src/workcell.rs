@@ -23,6 +23,8 @@ use crate::BompError;
 /// radius = 0.015
 /// [camera]
 /// position = [0.55, 0.0, 0.71]   # default: 1 m above the rim over the bin centre
+/// [boxes]
+/// sizes = [[0.1016, 0.1016, 0.0508], [0.2286, 0.1524, 0.0762]]   # default: the paper's four
 /// ```
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -32,6 +32,7 @@ fn the_workcell_file_is_the_default_cell() {
         "[bin]",
         "[dropoff]",
         "[camera]",
+        "[boxes]",
     ] {
         assert!(text.contains(section), "{section}");
     }

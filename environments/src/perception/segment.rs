@@ -7,6 +7,9 @@
 //! - **concave creases** — where a box meets its support, a wall or a taller neighbour the surface
 //!   folds inward, and `(n_j − n_i) · (p_j − p_i) < 0` for the normals `n` (a box's own edges are
 //!   convex and are crossed, so its side faces join its top);
+//! - **steps between parallel surfaces** — neighbours whose normals agree but whose points are
+//!   offset out of that plane by more than a few millimetres: two boxes touching at slightly
+//!   different heights;
 //! - **colour edges**, when a colour image is given — chromaticity (shading-invariant) changes
 //!   between neighbouring pixels, which separate two boxes of the same height that touch;
 //! - **size** — no pixel farther from the prompt than the largest known box's diagonal.
@@ -58,6 +61,12 @@ pub struct DepthSegmenter {
     pub normal_baseline: usize,
     /// Largest chromaticity change between neighbours (with a colour image).
     pub max_chroma_step: f64,
+    /// Largest step out of the surface's own plane between neighbours whose normals agree (within
+    /// `parallel_deg`), m: two parallel surfaces offset by more are two boxes that touch at
+    /// slightly different heights (without colour, the one cue there is).
+    pub max_plane_step: f64,
+    /// See `max_plane_step`, degrees.
+    pub parallel_deg: f64,
     /// Largest distance from the prompt's point, m (default: the largest paper box's diagonal
     /// plus 2 cm; [`super::Perception::new`] sets it from the workcell's sizes).
     pub max_extent: f64,
@@ -71,6 +80,8 @@ impl Default for DepthSegmenter {
             concavity: 0.2,
             normal_baseline: 3,
             max_chroma_step: 0.04,
+            max_plane_step: 0.0025,
+            parallel_deg: 20.0,
             max_extent: 0.30,
         }
     }
@@ -182,6 +193,7 @@ impl Segmenter for DepthSegmenter {
             }
         }
         let origin = img.points[k0];
+        let cos_parallel = self.parallel_deg.to_radians().cos();
         let mut mask = vec![false; w * h];
         let mut normals: Vec<Option<Option<Vector3<f64>>>> = vec![None; w * h];
         let mut normal_at = |k: usize| *normals[k].get_or_insert_with(|| self.normal(img, k));
@@ -213,6 +225,9 @@ impl Segmenter for DepthSegmenter {
                 }
                 if let (Some(a), Some(b)) = (ni, normal_at(j)) {
                     if (b - a).dot(&d) < -self.concavity * d.norm() {
+                        continue;
+                    }
+                    if a.dot(&b) > cos_parallel && a.dot(&d).abs() > self.max_plane_step {
                         continue;
                     }
                 }
