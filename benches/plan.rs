@@ -89,20 +89,31 @@ fn plan(c: &mut Criterion) {
     });
 }
 
-/// `ScenePlanner::plan_scene` (what `bomp plan` and the Python `Planner.plan` run) on the first
-/// scene of seed 7 with a feasible grasp, default options (the learned warm start): the number
-/// `python/benches/overhead.py` compares the Python call with.
-fn scene_planner(c: &mut Criterion) {
-    use bomp::pipeline::{PlanOptions, ScenePlanner};
-    use bomp::scene::SceneImages;
+/// The first scene of seed 7 with a feasible grasp, its frame, and a default `ScenePlanner`.
+fn seed7_scene() -> (
+    std::sync::Arc<bomp::LoadedWorkcell>,
+    bomp::scenegen::GeneratedScene,
+    bomp::scene::SceneImages,
+    bomp::pipeline::ScenePlanner,
+) {
     use bomp::scenegen::{generate_scene, scene_seed, ScenegenSettings};
     let cell = std::sync::Arc::new(Workcell::default().load(std::path::Path::new(".")).unwrap());
     let g = (0..6)
         .map(|i| generate_scene(&cell, &ScenegenSettings::default(), scene_seed(7, i)).unwrap())
         .find(|g| g.grasp.is_ok())
         .expect("a scene of seed 7 with a feasible grasp");
-    let images = SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
-    let planner = ScenePlanner::new(cell, PlanOptions::default()).unwrap();
+    let images = bomp::scene::SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
+    let planner =
+        bomp::pipeline::ScenePlanner::new(cell.clone(), bomp::pipeline::PlanOptions::default())
+            .unwrap();
+    (cell, g, images, planner)
+}
+
+/// `ScenePlanner::plan_scene` (what `bomp plan` and the Python `Planner.plan` run) on the first
+/// scene of seed 7 with a feasible grasp, default options (the learned warm start): the number
+/// `python/benches/overhead.py` compares the Python call with.
+fn scene_planner(c: &mut Criterion) {
+    let (_, g, images, planner) = seed7_scene();
     let mut group = c.benchmark_group("scene_planner");
     group.sample_size(20);
     group.bench_function("plan_scene", |b| {
@@ -117,18 +128,9 @@ fn scene_planner(c: &mut Criterion) {
 /// (criterion's time per element is the mean query); `median_query` is the one query whose own
 /// cost is the median of the 800, timed alone (the "one cuboid query, median").
 fn cuboid_queries_along_a_plan(c: &mut Criterion) {
-    use bomp::pipeline::{PlanOptions, ScenePlanner};
-    use bomp::scene::SceneImages;
-    use bomp::scenegen::{generate_scene, scene_seed, ScenegenSettings};
     use bomp_environments::{CollisionEnv, OrientedBox, QueryShape};
     use bomp_robots::Robot;
-    let cell = std::sync::Arc::new(Workcell::default().load(std::path::Path::new(".")).unwrap());
-    let g = (0..6)
-        .map(|i| generate_scene(&cell, &ScenegenSettings::default(), scene_seed(7, i)).unwrap())
-        .find(|g| g.grasp.is_ok())
-        .expect("a scene of seed 7 with a feasible grasp");
-    let images = SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
-    let planner = ScenePlanner::new(cell.clone(), PlanOptions::default()).unwrap();
+    let (cell, g, images, planner) = seed7_scene();
     let plan = planner.plan_scene(&g.scene, Some(&images)).unwrap();
     let traj = plan.report.trajectory.as_ref().expect("a solved plan");
     let attached = &plan.pick.boxes[0];

@@ -12,6 +12,16 @@ use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 
 use super::PerceptionError;
 
+/// The six ways to lay a box's three edges along three axes.
+pub const PERMUTATIONS: [[usize; 3]; 6] = [
+    [0, 1, 2],
+    [0, 2, 1],
+    [1, 0, 2],
+    [1, 2, 0],
+    [2, 0, 1],
+    [2, 1, 0],
+];
+
 /// Errors closer than this are a tie (the larger box wins).
 pub const TIE: f64 = 1e-3;
 
@@ -74,17 +84,9 @@ pub fn best_size_where(
     max_error: f64,
     accept: &dyn Fn(usize, [usize; 3]) -> bool,
 ) -> Result<(usize, [usize; 3], f64), PerceptionError> {
-    const PERMS: [[usize; 3]; 6] = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
     let mut best: Option<(usize, [usize; 3], f64)> = None;
     for (si, s) in sizes.iter().enumerate() {
-        for perm in PERMS {
+        for perm in PERMUTATIONS {
             let mut err = 0.0;
             for (_, f) in faces {
                 let [(a0, lo0, hi0), (a1, lo1, hi1)] = f.extents;

@@ -577,14 +577,7 @@ pub fn axis_error_deg(truth: &BoxObject, det: &BoxObject) -> f64 {
     let rt = truth.pose().rotation.to_rotation_matrix();
     let rd = det.pose().rotation.to_rotation_matrix();
     let mut best = f64::INFINITY;
-    for perm in [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ] {
+    for perm in matching::PERMUTATIONS {
         if (0..3).any(|i| (truth.size[i] - det.size[perm[i]]).abs() > 0.003) {
             continue;
         }
