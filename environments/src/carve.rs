@@ -277,11 +277,22 @@ pub fn target_cells_from_frame<F: InstanceFrame>(
     for r in 0..rows {
         for c in 0..cols {
             let (t, o) = (tmax[r * cols + c], omax[r * cols + c]);
-            if map.is_wall(r, c) || t == f64::NEG_INFINITY || o >= t - tolerance {
+            if map.is_wall(r, c) || t == f64::NEG_INFINITY {
                 continue;
             }
             let Some(hc) = map.height(r, c) else { continue };
             if hc > t + tolerance {
+                continue;
+            }
+            // Pixels above the map's top were left out of the map — the bin walls' inner faces
+            // seen at the footprint's border (`DepthSettings::border_inset`) — so they are not
+            // in the cell: a box against a wall keeps its border cells carvable.
+            let o = if o > hc + tolerance {
+                f64::NEG_INFINITY
+            } else {
+                o
+            };
+            if o >= t - tolerance {
                 continue;
             }
             out.push(match &known {
