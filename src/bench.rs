@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use bomp_robots::{JointLimits, Robot};
+use bomp_robots::Robot;
 use bomp_solvers::QpBackend;
 use serde::Serialize;
 
@@ -11,7 +11,6 @@ use crate::baselines::{rrt_star, up_over_down, RrtSettings, UodSettings};
 use crate::scene::{
     prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene, SceneImages,
 };
-use crate::timeopt::rest_to_rest_time;
 use crate::verify::{verify_timed, CollisionInput, VerifySettings};
 use crate::warmstart::WarmStartKind;
 use crate::{
@@ -174,19 +173,6 @@ impl Default for BenchSettings {
     }
 }
 
-fn bound(start: &[f64], goal: &[f64], lim: &JointLimits) -> f64 {
-    (0..start.len())
-        .map(|i| {
-            rest_to_rest_time(
-                goal[i] - start[i],
-                lim.velocity[i],
-                lim.acceleration[i],
-                lim.jerk[i],
-            )
-        })
-        .fold(0.0, f64::max)
-}
-
 /// The scene files (`*.json` with the `bomp.scene.v1` tag) in `dir`, sorted by name.
 pub fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, BompError> {
     let rd = std::fs::read_dir(dir).map_err(|source| BompError::Io {
@@ -225,7 +211,7 @@ pub fn run_method(
 ) -> Result<Vec<BenchRecord>, BompError> {
     let robot = &cell.robot;
     let lim = robot.limits();
-    let bound = bound(&pick.start, &pick.goal, lim);
+    let bound = crate::timeopt::rest_to_rest_bound(&pick.start, &pick.goal, lim);
     let vs = VerifySettings::default();
     let grasped = pick.grasp.box_index;
     let mut out = Vec::new();

@@ -35,6 +35,7 @@ pub mod cli;
 pub mod dataset;
 mod error;
 pub mod perception;
+pub mod picking;
 pub mod pipeline;
 mod plan_error;
 mod planner;

@@ -105,9 +105,47 @@ pub fn scene_from_camera(
     rows: usize,
     cols: usize,
 ) -> Result<CameraScene, BompError> {
+    scene_from_camera_excluding(cell, depth_mm, rgb, rows, cols, None)
+}
+
+/// [`scene_from_camera`] with the pixels where `exclude` is true hidden from perception (the
+/// prompt and the mask avoid them: the picking loop's next candidate after a target that could
+/// not be picked); the height map and carving still see the whole image.
+///
+/// # Errors
+/// As [`scene_from_camera`]; an `exclude` mask not of the image's size.
+pub fn scene_from_camera_excluding(
+    cell: &LoadedWorkcell,
+    depth_mm: Vec<u16>,
+    rgb: Option<&[u8]>,
+    rows: usize,
+    cols: usize,
+    exclude: Option<&[bool]>,
+) -> Result<CameraScene, BompError> {
     let bin = cell.spec.bin;
     let camera = cell.spec.camera.camera(&bin)?;
-    let perceived = perception_for(cell)?.perceive(&depth_mm, rgb, &camera, &bin)?;
+    let perception = perception_for(cell)?;
+    let perceived = match exclude {
+        None => perception.perceive(&depth_mm, rgb, &camera, &bin)?,
+        Some(mask) => {
+            if mask.len() != depth_mm.len() {
+                return Err(BompError::invalid(
+                    "exclude",
+                    format!(
+                        "the mask has {} pixels, the image {}",
+                        mask.len(),
+                        depth_mm.len()
+                    ),
+                ));
+            }
+            let hidden: Vec<u16> = depth_mm
+                .iter()
+                .zip(mask)
+                .map(|(&d, &x)| if x { 0 } else { d })
+                .collect();
+            perception.perceive(&hidden, rgb, &camera, &bin)?
+        }
+    };
     let spec = GridSpec::for_bin(&bin, rows, cols)
         .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
     let map = HeightMap::from_depth(

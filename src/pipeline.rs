@@ -273,7 +273,12 @@ impl ScenePlanner {
         self.plan_pick(pick)
     }
 
-    fn plan_pick(&self, pick: Pick) -> Result<ScenePlan, BompError> {
+    /// Plans a pick already set up (by [`ScenePlanner::prepare`] or
+    /// [`crate::scene::prepare_pick_with_images`]).
+    ///
+    /// # Errors
+    /// Invalid problems.
+    pub fn plan_pick(&self, pick: Pick) -> Result<ScenePlan, BompError> {
         let problem = pick
             .problem(&self.cell.robot)
             .map_err(|e| BompError::invalid("problem", e.to_string()))?;

@@ -519,3 +519,166 @@ pub fn plot_loss_curve(
     };
     finish(result, &tmp, path)
 }
+
+/// One tile of [`plot_cycle_sheet`]: the bin before a pick.
+pub struct CycleTile<'a> {
+    /// Caption (pick number and outcome).
+    pub caption: String,
+    /// The boxes in the bin.
+    pub boxes: &'a [bomp_environments::BoxObject],
+    /// The box that was picked.
+    pub picked: Option<usize>,
+    /// Candidates that failed.
+    pub failed: &'a [usize],
+    /// The tool tip's path, world xy (m).
+    pub tip_path: &'a [[f64; 2]],
+}
+
+fn draw_cycle<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    bin: &Bin,
+    tiles: &[CycleTile<'_>],
+    cols: usize,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let rows = tiles.len().div_ceil(cols).max(1);
+    let areas = root.split_evenly((rows, cols));
+    let (lo, hi) = (bin.inner_min_xy(), bin.inner_max_xy());
+    let (floor, rim) = (bin.floor_z(), bin.rim_z());
+    for (tile, area) in tiles.iter().zip(areas) {
+        // Looking down with world y to the right and world x up.
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&tile.caption, ("sans-serif", 13))
+            .margin(4)
+            .build_cartesian_2d(lo[1]..hi[1], lo[0]..hi[0])?;
+        chart.plotting_area().fill(&RGBColor(235, 235, 235))?;
+        // Lowest boxes first, so the ones on top are drawn over them.
+        let mut order: Vec<usize> = (0..tile.boxes.len()).collect();
+        let top = |b: &bomp_environments::BoxObject| {
+            b.corners()
+                .iter()
+                .map(|p| p.z)
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        order.sort_by(|&a, &b| top(&tile.boxes[a]).total_cmp(&top(&tile.boxes[b])));
+        for i in order {
+            let b = &tile.boxes[i];
+            let pts: Vec<[f64; 2]> = b.corners().iter().map(|p| [p.y, p.x]).collect();
+            let hull: Vec<(f64, f64)> = bomp_environments::perception::rect::convex_hull(&pts)
+                .iter()
+                .map(|p| (p[0], p[1]))
+                .collect();
+            let fill = if tile.picked == Some(i) {
+                RGBColor(220, 40, 40)
+            } else if tile.failed.contains(&i) {
+                RGBColor(245, 160, 40)
+            } else {
+                height_color(top(b), floor, rim)
+            };
+            chart.draw_series(std::iter::once(Polygon::new(hull.clone(), fill.filled())))?;
+            let mut outline = hull.clone();
+            outline.extend(hull.first().copied());
+            chart.draw_series(std::iter::once(PathElement::new(outline, BLACK.mix(0.6))))?;
+        }
+        if tile.tip_path.len() > 1 {
+            chart.draw_series(std::iter::once(PathElement::new(
+                tile.tip_path
+                    .iter()
+                    .map(|p| (p[1], p[0]))
+                    .collect::<Vec<_>>(),
+                BLACK.stroke_width(2),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// A contact sheet of a picking cycle: the bin seen from above before each pick (boxes coloured
+/// by height, the picked one red, failed candidates orange, the tool tip's path black), as a
+/// PNG at `path`, via a temporary file.
+pub fn plot_cycle_sheet(path: &Path, bin: &Bin, tiles: &[CycleTile<'_>]) -> Result<(), BompError> {
+    font();
+    let cols = 6.min(tiles.len().max(1));
+    let rows = tiles.len().div_ceil(cols).max(1);
+    let (tw, th) = (280u32, 170u32);
+    let size = (tw * cols as u32, th * rows as u32);
+    let tmp = path.with_extension("tmp.png");
+    let result = draw_cycle(
+        BitMapBackend::new(&tmp, size).into_drawing_area(),
+        bin,
+        tiles,
+        cols,
+    );
+    finish(result, &tmp, path)
+}
+
+fn draw_picks_over_time<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let t_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|p| p.0))
+        .fold(1.0, f64::max);
+    let n_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|p| p.1))
+        .fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t_max * 1.02, 0.0..n_max * 1.05)?;
+    chart
+        .configure_mesh()
+        .x_desc("cell time, s")
+        .y_desc("boxes picked")
+        .light_line_style(WHITE)
+        .draw()?;
+    for (k, (name, points)) in series.iter().enumerate() {
+        let color = Palette99::pick(k).to_rgba();
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().copied(),
+                color.stroke_width(2),
+            ))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Cumulative picks over cell time, one step line per series (e.g. serial and pipelined), as a
+/// PNG at `path`, via a temporary file.
+pub fn plot_picks_over_time(
+    path: &Path,
+    title: &str,
+    series: &[(&str, Vec<(f64, f64)>)],
+) -> Result<(), BompError> {
+    font();
+    let tmp = path.with_extension("tmp.png");
+    let result = draw_picks_over_time(
+        BitMapBackend::new(&tmp, (900, 560)).into_drawing_area(),
+        title,
+        series,
+    );
+    finish(result, &tmp, path)
+}

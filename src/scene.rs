@@ -158,6 +158,13 @@ impl Scene {
     /// neighbour along. With the boxes known (simulated scenes) such a box is passed over, as a
     /// cell's operator would; a camera-only pipeline needs its own visibility check for this.
     pub fn pick_target(&self, tolerance: f64) -> Result<Option<usize>, BompError> {
+        Ok(self.pick_candidates(tolerance, 1)?.first().copied())
+    }
+
+    /// The first `count` boxes to try, best first: the boxes no other lies over
+    /// ([`covered_target`] with `tolerance`) by their highest corner, highest first (ties: the
+    /// lower index); when every box is covered, the topmost one alone. Empty for an empty bin.
+    pub fn pick_candidates(&self, tolerance: f64, count: usize) -> Result<Vec<usize>, BompError> {
         let mut order: Vec<(usize, f64)> = self
             .boxes
             .iter()
@@ -172,12 +179,19 @@ impl Scene {
             })
             .collect();
         order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        let mut out = Vec::new();
         for &(i, _) in &order {
+            if out.len() >= count {
+                break;
+            }
             if covered_target(self, i, tolerance)?.is_none() {
-                return Ok(Some(i));
+                out.push(i);
             }
         }
-        Ok(self.topmost_box())
+        if out.is_empty() && count > 0 {
+            out.extend(self.topmost_box());
+        }
+        Ok(out)
     }
 }
 
@@ -487,6 +501,20 @@ pub enum PickFailure {
     },
     /// The drop-off pose is out of reach.
     GoalUnreachable(String),
+}
+
+impl PickFailure {
+    /// A stable lowercase name for reports (`"no_feasible_grasp"`, …; an inconsistent scene is
+    /// `"start_in_collision"`, as in `bomp bench`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            PickFailure::NoBoxes => "no_boxes",
+            PickFailure::InconsistentScene { .. } => "start_in_collision",
+            PickFailure::TargetCovered { .. } => "target_covered",
+            PickFailure::NoFeasibleGrasp { .. } => "no_feasible_grasp",
+            PickFailure::GoalUnreachable(_) => "goal_unreachable",
+        }
+    }
 }
 
 impl std::fmt::Display for PickFailure {

@@ -196,10 +196,7 @@ pub fn generate_scene(
     times.render_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let spec =
-        GridSpec::for_bin(&bin, settings.rows, settings.cols).map_err(env_err("heightmap"))?;
-    let map = HeightMap::from_depth(&rgbd.depth, &camera, &spec, &settings.depth)
-        .map_err(env_err("heightmap"))?;
+    let map = heightmap_of(cell, settings, &camera, &rgbd)?;
     times.heightmap_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
@@ -234,6 +231,22 @@ pub fn generate_scene(
         sim: sim.stats(),
         times,
     })
+}
+
+/// The planning height map of a rendered frame: its depth image binned into the
+/// `settings.rows × settings.cols` grid over the workcell bin's inner footprint.
+///
+/// # Errors
+/// Invalid grid or depth settings, a frame not of the camera's size.
+pub fn heightmap_of(
+    cell: &LoadedWorkcell,
+    settings: &ScenegenSettings,
+    camera: &Camera,
+    rgbd: &RgbdImage,
+) -> Result<HeightMap, BompError> {
+    let err = |e: bomp_environments::EnvError| BompError::invalid("heightmap", e.to_string());
+    let spec = GridSpec::for_bin(&cell.spec.bin, settings.rows, settings.cols).map_err(err)?;
+    HeightMap::from_depth(&rgbd.depth, camera, &spec, &settings.depth).map_err(err)
 }
 
 /// Settings of [`reachability`].

@@ -35,6 +35,22 @@ pub fn rest_to_rest_time(distance: f64, vmax: f64, amax: f64, jmax: f64) -> f64 
     2.0 * accel(hi).0
 }
 
+/// The shortest rest-to-rest time (s) of the whole arm from `start` to `goal` (rad): the
+/// slowest joint's [`rest_to_rest_time`] (joints move independently, so no motion between the
+/// two configurations that respects `limits` is faster; collisions only make it longer).
+pub fn rest_to_rest_bound(start: &[f64], goal: &[f64], limits: &bomp_robots::JointLimits) -> f64 {
+    (0..start.len().min(goal.len()))
+        .map(|i| {
+            rest_to_rest_time(
+                goal[i] - start[i],
+                limits.velocity[i],
+                limits.acceleration[i],
+                limits.jerk[i],
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
 /// The lower bound on `t_step` for H segments: the slowest joint's rest-to-rest time over H.
 pub fn t_step_lower_bound(
     start: &[f64],

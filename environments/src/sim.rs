@@ -54,7 +54,7 @@
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
-    CCDSolver, ColliderBuilder, ColliderSet, DefaultBroadPhase, ImpulseJointSet,
+    CCDSolver, ColliderBuilder, ColliderHandle, ColliderSet, DefaultBroadPhase, ImpulseJointSet,
     IntegrationParameters, IslandManager, MultibodyJointSet, NarrowPhase, PhysicsPipeline,
     RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SpringCoefficients,
 };
@@ -62,6 +62,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check_positive, EnvError};
 use crate::scene::{Bin, BoxObject};
+
+mod execute;
+
+pub use execute::{
+    CarriedShape, ExecutedContact, Execution, ExecutionSettings, ToolCapsule, Touched,
+};
 
 /// The paper's four box sizes (4×4×2, 6×4×3, 7×5×2 and 9×6×3 in), m.
 pub const PAPER_BOX_SIZES: [[f64; 3]; 4] = [
@@ -302,6 +308,8 @@ pub struct BinSimulation {
     ccd: CCDSolver,
     /// The dynamic boxes, in drop order: body handle and full size.
     boxes: Vec<(RigidBodyHandle, [f64; 3])>,
+    /// The static parts: the floor slab, then the −x, +x, −y and +y walls.
+    bin_parts: Vec<ColliderHandle>,
     stats: SimStats,
 }
 
@@ -338,13 +346,16 @@ impl BinSimulation {
             ([hx, 0.5 * t, wall_hz], [cx, cy - hy - 0.5 * t, wall_z]),
             ([hx, 0.5 * t, wall_hz], [cx, cy + hy + 0.5 * t, wall_z]),
         ];
+        let mut bin_parts = Vec::new();
         for (h, p) in parts {
-            colliders.insert(
-                ColliderBuilder::cuboid(h[0], h[1], h[2])
-                    .translation(Vector3::new(p[0], p[1], p[2]))
-                    .friction(settings.friction)
-                    .restitution(settings.restitution)
-                    .build(),
+            bin_parts.push(
+                colliders.insert(
+                    ColliderBuilder::cuboid(h[0], h[1], h[2])
+                        .translation(Vector3::new(p[0], p[1], p[2]))
+                        .friction(settings.friction)
+                        .restitution(settings.restitution)
+                        .build(),
+                ),
             );
         }
         let defaults = IntegrationParameters::default();
@@ -373,6 +384,7 @@ impl BinSimulation {
             multibody_joints: MultibodyJointSet::new(),
             ccd: CCDSolver::new(),
             boxes: Vec::new(),
+            bin_parts,
             stats: SimStats {
                 asleep: true,
                 ..SimStats::default()
@@ -462,6 +474,28 @@ impl BinSimulation {
         self.settle_and_clean(remaining);
     }
 
+    /// Puts boxes into the bin at the given poses (e.g. a scene's boxes, or a test's), then
+    /// settles (at most [`DropSettings::max_steps`] steps) and removes boxes outside the bin.
+    ///
+    /// # Errors
+    /// A box with a non-positive or non-finite size, or a non-finite pose.
+    pub fn place_boxes(&mut self, boxes: &[BoxObject]) -> Result<(), EnvError> {
+        for (i, b) in boxes.iter().enumerate() {
+            b.validate(i)?;
+        }
+        for b in boxes {
+            let [x, y, z] = b.position;
+            let [qx, qy, qz, qw] = b.quaternion_xyzw;
+            let rot = UnitQuaternion::from_quaternion(Quaternion::new(qw, qx, qy, qz));
+            self.insert_box(
+                b.size,
+                Isometry3::from_parts(Translation3::new(x, y, z), rot),
+            );
+        }
+        self.settle_and_clean(self.settings.max_steps);
+        Ok(())
+    }
+
     /// Steps until every body sleeps, at most `max_steps` steps; deletes boxes that escape on
     /// the way. Returns whether everything sleeps.
     pub fn step_until_asleep(&mut self, max_steps: usize) -> bool {
@@ -542,8 +576,14 @@ impl BinSimulation {
             true,
         );
         self.stats.picked += 1;
-        // Wake every box whose bounding box came within 2 cm of the removed one.
-        let (tmin, tmax) = aabb(&taken, 0.02);
+        self.wake_near(&taken, 0.02);
+        self.settle_and_clean(self.settings.settle_steps);
+        Some(taken)
+    }
+
+    /// Wakes every box whose bounding box comes within `margin` (m) of `taken`'s.
+    fn wake_near(&mut self, taken: &BoxObject, margin: f64) {
+        let (tmin, tmax) = aabb(taken, margin);
         let near: Vec<RigidBodyHandle> = self
             .boxes
             .iter()
@@ -560,8 +600,6 @@ impl BinSimulation {
                 b.wake_up(true);
             }
         }
-        self.settle_and_clean(self.settings.settle_steps);
-        Some(taken)
     }
 
     /// [`BinSimulation::remove`] of [`BinSimulation::topmost`].

@@ -6,6 +6,7 @@ mod demo;
 mod fk;
 mod ik;
 mod perceive;
+mod pick;
 mod plan;
 mod scenes;
 #[cfg(feature = "learned")]
@@ -67,6 +68,19 @@ pub(crate) fn progress(len: u64, quiet: bool, what: &str) -> indicatif::Progress
     bar
 }
 
+/// A rayon pool of `threads` workers (default: all cores).
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, BompError> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err(BompError::invalid("--threads", "0; give at least 1"));
+        }
+        b = b.num_threads(n);
+    }
+    b.build()
+        .map_err(|e| BompError::invalid("--threads", e.to_string()))
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -78,6 +92,9 @@ pub enum Command {
     Dataset(dataset::DatasetArgs),
     /// Plan a scene's pick and write the trajectory file.
     Plan(plan::PlanArgs),
+    /// Empty simulated bins pick by pick: plan, execute each plan in the physics simulation,
+    /// count contacts and failures, report picks per hour.
+    Pick(pick::PickArgs),
     /// The target box from a depth image (size, pose, mask), or perception judged on a folder
     /// of scenes against their true boxes.
     Perceive(perceive::PerceiveArgs),
@@ -112,6 +129,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
         Command::Dataset(args) => dataset::run(args, quiet, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
+        Command::Pick(args) => pick::run(args, quiet, out),
         Command::Perceive(args) => perceive::run(args, quiet, out),
         Command::Verify(args) => verify::run(args, out),
         Command::Ik(args) => ik::run(args, out),

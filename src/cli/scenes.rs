@@ -12,8 +12,7 @@ use rayon::prelude::*;
 use super::{parse_list, progress, write_atomic, WorkcellArg};
 use crate::scene::{prepare_pick, PickSettings, Scene};
 use crate::scenegen::{
-    generate_scene, reachability, scene_seed, GeneratedScene, ReachSettings, ScenegenSettings,
-    StageTimes,
+    generate_scene, reachability, scene_seed, ReachSettings, ScenegenSettings, StageTimes,
 };
 use crate::{BompError, Workcell};
 
@@ -143,22 +142,29 @@ struct SummaryRow {
     times: StageTimes,
 }
 
-fn write_scene_files(dir: &Path, stem: &str, g: &GeneratedScene) -> Result<(), BompError> {
+/// Writes `STEM.json` and, beside it, the frame as `STEM_depth.png`, `STEM_instances.png` and
+/// `STEM_rgb.png` (what [`crate::scene::SceneImages::load_beside`] reads).
+pub(super) fn write_scene_files(
+    dir: &Path,
+    stem: &str,
+    scene: &Scene,
+    rgbd: &bomp_environments::RgbdImage,
+) -> Result<(), BompError> {
     let env_io = |e: bomp_environments::EnvError| BompError::invalid("output image", e.to_string());
-    let json = serde_json::to_string_pretty(&g.scene)
+    let json = serde_json::to_string_pretty(scene)
         .map_err(|e| BompError::invalid("scene", e.to_string()))?;
     write_atomic(&dir.join(format!("{stem}.json")), &json)?;
-    let (w, h) = (g.rgbd.width, g.rgbd.height);
-    write_depth_png_mm_file(&dir.join(format!("{stem}_depth.png")), w, h, &g.rgbd.depth)
+    let (w, h) = (rgbd.width, rgbd.height);
+    write_depth_png_mm_file(&dir.join(format!("{stem}_depth.png")), w, h, &rgbd.depth)
         .map_err(env_io)?;
     write_instances_png_file(
         &dir.join(format!("{stem}_instances.png")),
         w,
         h,
-        &g.rgbd.instances,
+        &rgbd.instances,
     )
     .map_err(env_io)?;
-    write_rgb_png_file(&dir.join(format!("{stem}_rgb.png")), w, h, &g.rgbd.rgb).map_err(env_io)
+    write_rgb_png_file(&dir.join(format!("{stem}_rgb.png")), w, h, &rgbd.rgb).map_err(env_io)
 }
 
 fn generate(
@@ -180,17 +186,7 @@ fn generate(
         path: args.out.clone(),
         source,
     })?;
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = args.threads {
-            if n == 0 {
-                return Err(BompError::invalid("--threads", "0; give at least 1"));
-            }
-            b = b.num_threads(n);
-        }
-        b.build()
-            .map_err(|e| BompError::invalid("--threads", e.to_string()))?
-    };
+    let pool = super::thread_pool(args.threads)?;
     let bar = progress(args.count, quiet, "scenes");
     let started = Instant::now();
     let rows: Vec<SummaryRow> = pool.install(|| {
@@ -200,7 +196,7 @@ fn generate(
                 let seed = scene_seed(args.seed, i);
                 let g = generate_scene(&cell, &settings, seed)?;
                 let stem = format!("scene_{i:03}");
-                write_scene_files(&args.out, &stem, &g)?;
+                write_scene_files(&args.out, &stem, &g.scene, &g.rgbd)?;
                 bar.inc(1);
                 Ok(SummaryRow {
                     file: format!("{stem}.json"),
