@@ -16,9 +16,10 @@
 //!    is released at the drop-off and the pile settles.
 //!
 //! When a candidate has no feasible grasp or its plan fails, the next candidate is tried (by
-//! height; at most [`PickLoopSettings::candidates`] per pick); when all fail, the loop gives up
-//! and the boxes left need a person. Every attempt is a [`PickRecord`]; [`BinReport::summary`]
-//! adds them up.
+//! height). A candidate without a grasp costs milliseconds and is only skipped; a failed plan
+//! counts: after [`PickLoopSettings::plans`] failed plans, or
+//! [`PickLoopSettings::candidates`] candidates, of one pick the loop gives up and the boxes
+//! left need a person. Every attempt is a [`PickRecord`]; [`Summary::of_bin`] adds them up.
 //!
 //! # Time
 //!
@@ -99,8 +100,11 @@ pub struct PickLoopSettings {
     /// Most boxes dropped into a bin, inclusive (default: 40); each bin draws its count
     /// uniformly, and each box's size uniformly from the workcell's `[boxes] sizes`.
     pub max_boxes: usize,
-    /// Candidates tried per pick before the loop gives up (default: 3).
+    /// Most candidates examined per pick, by height (default: 12).
     pub candidates: usize,
+    /// Most candidates planned per pick: after this many failed plans the loop gives up
+    /// (default: 3). Candidates without a feasible grasp are skipped and do not count.
+    pub plans: usize,
     /// Where targets come from (default: the true boxes).
     pub source: TargetSource,
     /// The planning method (default: the SQP planner).
@@ -113,8 +117,9 @@ pub struct PickLoopSettings {
     /// A pick whose execution pushed another box further than this counts as displacing
     /// it, m (default: 0.01).
     pub displaced_threshold: f64,
-    /// Keep every attempt's camera frame in [`PlannedPick::images`] (default: false; about
-    /// 4 MB per pick).
+    /// Keep every attempt's camera frame in [`PlannedPick::images`], and a [`PlannedPick`] for
+    /// every attempt with a target, not only the planned ones (default: false; about 4 MB per
+    /// pick).
     pub keep_images: bool,
 }
 
@@ -123,7 +128,8 @@ impl Default for PickLoopSettings {
         Self {
             min_boxes: 20,
             max_boxes: 40,
-            candidates: 3,
+            candidates: 12,
+            plans: 3,
             source: TargetSource::Truth,
             method: LoopMethod::Bomp,
             scenegen: ScenegenSettings::default(),
@@ -146,10 +152,13 @@ impl PickLoopSettings {
                 ),
             ));
         }
-        if self.candidates == 0 {
+        if self.candidates == 0 || self.plans == 0 {
             return Err(BompError::invalid(
-                "candidates",
-                "0; at least one candidate per pick",
+                "candidates/plans",
+                format!(
+                    "{} candidates, {} plans; at least one of each per pick",
+                    self.candidates, self.plans
+                ),
             ));
         }
         if !(self.displaced_threshold.is_finite() && self.displaced_threshold >= 0.0) {
@@ -462,10 +471,28 @@ impl Planned {
     }
 }
 
+/// Why an attempt did not give a plan.
+struct Failure {
+    status: String,
+    detail: String,
+    /// A plan was tried (it failed); `false` for a candidate without a grasp or a target.
+    planned: bool,
+}
+
+impl Failure {
+    fn setup(status: impl Into<String>, detail: impl Into<String>) -> Self {
+        Failure {
+            status: status.into(),
+            detail: detail.into(),
+            planned: false,
+        }
+    }
+}
+
 /// An attempt that was set up and planned (or failed on the way).
 struct Attempt {
     target: Option<usize>,
-    outcome: Result<(Box<Pick>, Planned), (String, String)>,
+    outcome: Result<(Box<Pick>, Planned), Failure>,
     exclude: Option<Vec<bool>>,
 }
 
@@ -553,6 +580,7 @@ pub fn empty_bin(
         };
         let mut exclude: Option<Vec<bool>> = None;
         let mut picked = false;
+        let mut plans = 0;
         for candidate in 0..settings.candidates {
             let started = Instant::now();
             let attempt = match settings.source {
@@ -586,7 +614,11 @@ pub fn empty_bin(
                 removed_outside: 0,
                 sim_wall_s: 0.0,
             };
-            if let Some(t) = attempt.target {
+            let was_planned = attempt
+                .outcome
+                .as_ref()
+                .map_or_else(|f| f.planned, |_| true);
+            if let (Some(t), true) = (attempt.target, was_planned || settings.keep_images) {
                 let mut target_scene = scene.clone();
                 target_scene.target_box = Some(t);
                 report.planned.push(PlannedPick {
@@ -597,16 +629,19 @@ pub fn empty_bin(
                 });
             }
             match attempt.outcome {
-                Err((status, detail)) => {
-                    record.status = status;
-                    record.detail = Some(detail);
+                Err(failure) => {
+                    record.status = failure.status;
+                    record.detail = Some(failure.detail);
                     frame.failed.extend(attempt.target);
-                    let stop = settings.source == TargetSource::Camera && attempt.exclude.is_none();
+                    plans += usize::from(failure.planned);
+                    // Perception found nothing to hide: the next prompt would be the same.
+                    let stop = (settings.source == TargetSource::Camera
+                        && attempt.exclude.is_none())
+                        || plans >= settings.plans;
                     exclude = attempt.exclude;
                     on_record(&record);
                     report.records.push(record);
                     if stop {
-                        // Perception found nothing to hide: the next prompt would be the same.
                         break;
                     }
                 }
@@ -765,7 +800,7 @@ fn camera_attempt(
         Err(BompError::Perception(e)) => {
             return Ok(Attempt {
                 target: None,
-                outcome: Err(("perception".into(), e.to_string())),
+                outcome: Err(Failure::setup("perception", e.to_string())),
                 exclude: None,
             })
         }
@@ -787,8 +822,8 @@ fn camera_attempt(
     let Some(target) = target else {
         return Ok(Attempt {
             target: None,
-            outcome: Err((
-                "perception_off_target".into(),
+            outcome: Err(Failure::setup(
+                "perception_off_target",
                 format!("the prompt pixel ({u}, {v}) sees no box"),
             )),
             exclude: Some(hidden),
@@ -810,8 +845,8 @@ fn camera_attempt(
     })
 }
 
-/// Prepares and plans one pick by the loop's method; an outcome that is not a plan is
-/// `Err((status, detail))`.
+/// Prepares and plans one pick by the loop's method; an outcome that is not a plan is a
+/// [`Failure`].
 #[allow(clippy::type_complexity)]
 fn plan_prepared(
     planner: &ScenePlanner,
@@ -819,11 +854,11 @@ fn plan_prepared(
     scene: &Scene,
     images: &SceneImages,
     pick_settings: &PickSettings,
-) -> Result<Result<(Box<Pick>, Planned), (String, String)>, BompError> {
+) -> Result<Result<(Box<Pick>, Planned), Failure>, BompError> {
     let cell = planner.workcell();
     let pick = match prepare_pick_with_images(scene, cell, pick_settings, Some(images))? {
         Ok(p) => p,
-        Err(f) => return Ok(Err((f.name().to_string(), f.to_string()))),
+        Err(f) => return Ok(Err(Failure::setup(f.name(), f.to_string()))),
     };
     match settings.method {
         LoopMethod::Bomp => {
@@ -835,13 +870,15 @@ fn plan_prepared(
                         .unwrap_or(serde_json::Value::Null);
                     Ok(Ok((Box::new(plan.pick), Planned::Sqp(Box::new(t), doc))))
                 }
-                (status, _) => Ok(Err((
-                    status.as_str().to_string(),
-                    plan.report
+                (status, _) => Ok(Err(Failure {
+                    status: status.as_str().to_string(),
+                    detail: plan
+                        .report
                         .detail
                         .clone()
                         .unwrap_or_else(|| status.as_str().to_string()),
-                ))),
+                    planned: true,
+                })),
             }
         }
         LoopMethod::Uod => {
@@ -851,7 +888,11 @@ fn plan_prepared(
                 .map_err(|e| BompError::invalid("up-over-down", e.to_string()))?;
             match r.trajectory {
                 Some(t) if r.is_solved() => Ok(Ok((Box::new(pick), Planned::Uod(Box::new(t))))),
-                _ => Ok(Err((r.status.name().to_string(), r.status.to_string()))),
+                _ => Ok(Err(Failure {
+                    status: r.status.name().to_string(),
+                    detail: r.status.to_string(),
+                    planned: true,
+                })),
             }
         }
     }

@@ -58,15 +58,5 @@ pub fn t_step_lower_bound(
     limits: &bomp_robots::JointLimits,
     horizon: usize,
 ) -> f64 {
-    (0..start.len())
-        .map(|i| {
-            rest_to_rest_time(
-                goal[i] - start[i],
-                limits.velocity[i],
-                limits.acceleration[i],
-                limits.jerk[i],
-            )
-        })
-        .fold(0.0, f64::max)
-        / horizon as f64
+    rest_to_rest_bound(start, goal, limits) / horizon as f64
 }

@@ -191,10 +191,7 @@ fn bomp_pick_writes_the_report_the_scenes_and_the_pictures() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(
-        picks.len() as u64 >= summary["picked"].as_u64().unwrap(),
-        true
-    );
+    assert!(picks.len() as u64 >= summary["picked"].as_u64().unwrap());
     for p in &picks {
         for key in [
             "index",

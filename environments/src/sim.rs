@@ -566,7 +566,14 @@ impl BinSimulation {
     pub fn remove(&mut self, index: usize) -> Option<BoxObject> {
         let (handle, size) = *self.boxes.get(index)?;
         let taken = box_object(self.bodies.get(handle)?.position(), size);
-        self.boxes.remove(index);
+        self.take_out(index, &taken);
+        Some(taken)
+    }
+
+    /// Removes box `index`'s body (a pick), wakes the boxes near where it was (`was`), and lets
+    /// the pile settle for at most [`DropSettings::settle_steps`] steps.
+    fn take_out(&mut self, index: usize, was: &BoxObject) {
+        let (handle, _) = self.boxes.remove(index);
         self.bodies.remove(
             handle,
             &mut self.islands,
@@ -576,9 +583,8 @@ impl BinSimulation {
             true,
         );
         self.stats.picked += 1;
-        self.wake_near(&taken, 0.02);
+        self.wake_near(was, 0.02);
         self.settle_and_clean(self.settings.settle_steps);
-        Some(taken)
     }
 
     /// Wakes every box whose bounding box comes within `margin` (m) of `taken`'s.

@@ -6,7 +6,11 @@ use bomp_environments::{
     DepthSettings, GridSpec, HeightMap,
 };
 
-fn cells_both_ways(b: BoxObject) -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
+/// Carved cells as (row, col).
+type Cells = Vec<(usize, usize)>;
+
+/// The cells carved from the pose and from the rendered instance image.
+fn cells_both_ways(b: BoxObject) -> (Cells, Cells) {
     let bin = Bin::default();
     let cam = Camera::overhead(&bin);
     let boxes = [b];
@@ -17,12 +21,12 @@ fn cells_both_ways(b: BoxObject) -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
         ..DepthSettings::default()
     };
     let map = HeightMap::from_depth(&rgbd.depth, &cam, &spec, &settings).unwrap();
-    let from_pose: Vec<(usize, usize)> = target_cells_from_pose(&map, &boxes, 0, 0.003)
+    let from_pose: Cells = target_cells_from_pose(&map, &boxes, 0, 0.003)
         .unwrap()
         .iter()
         .map(|c| (c.row, c.col))
         .collect();
-    let from_image: Vec<(usize, usize)> = target_cells_from_instances(
+    let from_image: Cells = target_cells_from_instances(
         &map,
         &rgbd.depth,
         &rgbd.instances,

@@ -27,9 +27,13 @@ pub struct PickArgs {
     /// Boxes dropped per bin: `N` or `MIN-MAX` (uniform).
     #[arg(long, default_value = "20-40", value_name = "N|MIN-MAX")]
     pub boxes: String,
-    /// Candidates tried per pick before giving up (by height).
-    #[arg(long, default_value_t = 3)]
+    /// Most candidates examined per pick, by height (those without a feasible grasp are
+    /// skipped in milliseconds).
+    #[arg(long, default_value_t = 12)]
     pub candidates: usize,
+    /// Most candidates planned per pick: after this many failed plans the loop gives up.
+    #[arg(long, default_value_t = 3)]
+    pub plans: usize,
     /// Targets from the camera alone (perception), not from the simulation's true boxes.
     #[arg(long)]
     pub from_camera: bool,
@@ -56,9 +60,10 @@ pub struct PickArgs {
     /// `--bins` > 1 one `bin_NNN/` folder per bin and the aggregate at the top.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// With `--out`: also write each attempt's camera frame beside its scene
-    /// (`scene_depth.png`, `scene_instances.png`, `scene_rgb.png`; about 0.5 MB per attempt),
-    /// so `bomp plan --scene` carves and plans it exactly as the loop did.
+    /// With `--out`: write the scene of every attempt with a target (not only the planned
+    /// ones), each with its camera frame beside it (`scene_depth.png`, `scene_instances.png`,
+    /// `scene_rgb.png`; about 0.5 MB per attempt), so `bomp plan --scene` carves and plans it
+    /// exactly as the loop did.
     #[arg(long, requires = "out")]
     pub images: bool,
     #[command(flatten)]
@@ -109,6 +114,7 @@ pub(super) fn run(
         min_boxes,
         max_boxes,
         candidates: args.candidates,
+        plans: args.plans,
         source: if args.from_camera {
             TargetSource::Camera
         } else {

@@ -302,21 +302,9 @@ impl BinSimulation {
             true,
         );
         let outside_before = self.stats.removed_outside;
-        let taken = box_object(&body0, size);
         if let Some(i) = self.boxes.iter().position(|(h, _)| *h == handle) {
-            self.boxes.remove(i);
+            self.take_out(i, &box_object(&body0, size));
         }
-        self.bodies.remove(
-            handle,
-            &mut self.islands,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            true,
-        );
-        self.stats.picked += 1;
-        self.wake_near(&taken, 0.02);
-        self.settle_and_clean(self.settings.settle_steps);
         result.removed_outside = self.stats.removed_outside - outside_before;
         outcome.map(|()| result)
     }
