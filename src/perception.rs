@@ -34,10 +34,13 @@ pub struct CameraScene {
     /// The scene: the bin, the perceived target as its only box (`target_box` 0), the height map
     /// from the depth image.
     pub scene: Scene,
-    /// The depth image and the target's mask as the instance image (id 1).
+    /// The depth image and [`CameraScene::carve_mask`] as the instance image (id 1).
     pub images: SceneImages,
     /// What perception found.
     pub perceived: Perceived,
+    /// The pixels carving treats as the target's (the instance image's id 1): the perception
+    /// mask and every pixel on the fitted box's surface ([`surface_mask`]).
+    pub carve_mask: Vec<bool>,
 }
 
 /// The pick settings for a [`CameraScene`]: `base` with [`PickSettings::camera_only`].
@@ -155,7 +158,14 @@ pub fn scene_from_camera_excluding(
         &ScenegenSettings::default().depth,
     )
     .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
-    let ids: Vec<u16> = perceived.mask.iter().map(|&m| u16::from(m)).collect();
+    let carve_mask = surface_mask(
+        &perceived.mask,
+        &depth_mm,
+        &camera,
+        &perceived.detection.target.to_box(),
+        SURFACE_TOLERANCE,
+    );
+    let ids: Vec<u16> = carve_mask.iter().map(|&m| u16::from(m)).collect();
     let images = SceneImages::from_pixels(&camera, depth_mm, ids)?;
     let scene = Scene {
         format: crate::scene::SCENE_FORMAT.into(),
@@ -174,7 +184,44 @@ pub fn scene_from_camera_excluding(
         scene,
         images,
         perceived,
+        carve_mask,
     })
+}
+
+/// Pixels this close to the fitted box's surface (m) are the target's for carving
+/// ([`surface_mask`]): the millimetre depth quantization and the carving tolerance.
+pub const SURFACE_TOLERANCE: f64 = 0.003;
+
+/// The perception `mask` grown by every valid pixel whose point lies within `tolerance` (m) of
+/// the surface of the fitted box `fitted`. The segmenter may stop at the crease between two
+/// faces of a tilted box, so the mask can hold one face while the fit infers the whole box; the
+/// pixels of the other faces then lie on the fitted box, and carving must treat them as the
+/// target's, or the box starts inside cells of its own top.
+pub fn surface_mask(
+    mask: &[bool],
+    depth_mm: &[u16],
+    camera: &bomp_environments::Camera,
+    fitted: &BoxObject,
+    tolerance: f64,
+) -> Vec<bool> {
+    let inverse = fitted.pose().inverse();
+    let half = fitted.half_extents();
+    let w = camera.width;
+    mask.iter()
+        .zip(depth_mm)
+        .enumerate()
+        .map(|(k, (&m, &d))| {
+            if m || d == 0 {
+                return m;
+            }
+            let p = camera.unproject((k % w) as f64, (k / w) as f64, f64::from(d) * 1e-3);
+            let local = inverse * p;
+            let q = local.coords.abs() - half;
+            let outside = q.map(|x| x.max(0.0)).norm();
+            let inside = q.max().min(0.0);
+            (outside + inside).abs() <= tolerance
+        })
+        .collect()
 }
 
 /// Two boxes whose highest corners are this close (m) are both "the topmost" (a millimetre depth
@@ -261,4 +308,63 @@ pub fn check_detection(
         centre_error: (det.pose().translation.vector - reference.pose().translation.vector).norm(),
         angle_error_deg: axis_error_deg(reference, &det),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bomp_environments::{render_rgbd, Bin, Camera};
+
+    #[test]
+    fn the_surface_mask_finds_every_face_of_a_tilted_box_and_little_else() {
+        let bin = Bin::default();
+        let camera = Camera::overhead(&bin);
+        // A box tilted 30° about x, resting on the floor at its lower edge.
+        let angle: f64 = 30f64.to_radians();
+        let (hy, hz) = (0.0508, 0.0381);
+        let lowest = hy * angle.sin() + hz * angle.cos();
+        let tilted = BoxObject {
+            size: [0.1524, 0.1016, 0.0762],
+            position: [0.55, 0.0, bin.floor_z() + lowest],
+            quaternion_xyzw: [(angle / 2.0).sin(), 0.0, 0.0, (angle / 2.0).cos()],
+        };
+        let rgbd = render_rgbd(&[tilted], Some(&bin), &camera).unwrap();
+        let depth_mm: Vec<u16> = rgbd
+            .depth
+            .iter()
+            .map(|&d| bomp_environments::depth_to_mm(d))
+            .collect();
+        // Start from the mask of one face only: the pixels of the box whose depth is nearest.
+        let on_box: Vec<bool> = rgbd.instances.iter().map(|&i| i == 1).collect();
+        let nearest = depth_mm
+            .iter()
+            .zip(&on_box)
+            .filter(|(_, &b)| b)
+            .map(|(&d, _)| d)
+            .min()
+            .unwrap();
+        let one_face: Vec<bool> = depth_mm
+            .iter()
+            .zip(&on_box)
+            .map(|(&d, &b)| b && d <= nearest + 5)
+            .collect();
+        let grown = surface_mask(&one_face, &depth_mm, &camera, &tilted, SURFACE_TOLERANCE);
+        let count = |m: &[bool]| m.iter().filter(|&&x| x).count();
+        let box_pixels = count(&on_box);
+        assert!(
+            count(&one_face) < box_pixels / 2,
+            "the seed mask is one face"
+        );
+        let found = grown.iter().zip(&on_box).filter(|(&g, &b)| g && b).count();
+        let extra = grown.iter().zip(&on_box).filter(|(&g, &b)| g && !b).count();
+        assert!(
+            found as f64 >= 0.98 * box_pixels as f64,
+            "{found} of {box_pixels} box pixels"
+        );
+        // Only the floor right at the box's resting edge lies that close to its surface.
+        assert!(
+            extra as f64 <= 0.03 * box_pixels as f64,
+            "{extra} extra pixels"
+        );
+    }
 }

@@ -807,7 +807,7 @@ fn camera_attempt(
         Err(e) => return Err(e),
     };
     // The next candidate hides this mask (grown by 3 pixels) and what was hidden before.
-    let mut hidden = grow_mask(&camera_scene.perceived.mask, rgbd.width, rgbd.height, 3);
+    let mut hidden = grow_mask(&camera_scene.carve_mask, rgbd.width, rgbd.height, 3);
     if let Some(old) = exclude {
         for (h, &o) in hidden.iter_mut().zip(old) {
             *h |= o;
