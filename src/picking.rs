@@ -44,7 +44,7 @@ use std::time::Instant;
 use bomp_environments::sim::{
     BinSimulation, ExecutedContact, Execution, ExecutionSettings, SplitMix64, ToolCapsule,
 };
-use bomp_environments::{render_rgbd, BoxObject, Camera, HeightMapJson, RgbdImage};
+use bomp_environments::{render_rgbd, BoxObject, HeightMapJson, RgbdImage};
 use bomp_robots::Robot;
 use serde::{Deserialize, Serialize};
 
@@ -578,6 +578,8 @@ pub fn empty_bin(
             tip_path: Vec::new(),
             status: "gave up".into(),
         };
+        // The frame in millimetres, once per pick: every candidate carves (or perceives) from it.
+        let images = SceneImages::from_rgbd(&camera, &rgbd)?;
         let mut exclude: Option<Vec<bool>> = None;
         let mut picked = false;
         let mut plans = 0;
@@ -589,12 +591,17 @@ pub fn empty_bin(
                     Some(&t) => {
                         let mut s = scene.clone();
                         s.target_box = Some(t);
-                        truth_attempt(planner, settings, &s, &camera, &rgbd)?
+                        truth_attempt(planner, settings, &s, &images)?
                     }
                 },
-                TargetSource::Camera => {
-                    camera_attempt(planner, settings, &scene, &rgbd, exclude.as_deref())?
-                }
+                TargetSource::Camera => camera_attempt(
+                    planner,
+                    settings,
+                    &scene,
+                    &rgbd,
+                    &images,
+                    exclude.as_deref(),
+                )?,
             };
             let compute_s = started.elapsed().as_secs_f64();
             let mut record = PickRecord {
@@ -760,11 +767,9 @@ fn truth_attempt(
     planner: &ScenePlanner,
     settings: &PickLoopSettings,
     scene: &Scene,
-    camera: &Camera,
-    rgbd: &RgbdImage,
+    images: &SceneImages,
 ) -> Result<Attempt, BompError> {
-    let images = SceneImages::from_rgbd(camera, rgbd)?;
-    let outcome = plan_prepared(planner, settings, scene, &images, &planner.pick_settings())?;
+    let outcome = plan_prepared(planner, settings, scene, images, &planner.pick_settings())?;
     Ok(Attempt {
         target: scene.target_box,
         outcome,
@@ -779,14 +784,11 @@ fn camera_attempt(
     settings: &PickLoopSettings,
     scene: &Scene,
     rgbd: &RgbdImage,
+    images: &SceneImages,
     exclude: Option<&[bool]>,
 ) -> Result<Attempt, BompError> {
     let cell = planner.workcell();
-    let depth_mm: Vec<u16> = rgbd
-        .depth
-        .iter()
-        .map(|&d| bomp_environments::depth_to_mm(d))
-        .collect();
+    let depth_mm = images.pixels()?.depth_mm.into_owned();
     let perceived = crate::perception::scene_from_camera_excluding(
         cell,
         depth_mm,

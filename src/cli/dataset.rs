@@ -93,16 +93,7 @@ pub(super) fn run(
                 chunk: a.chunk,
                 scenegen,
             };
-            let mut b = rayon::ThreadPoolBuilder::new();
-            if let Some(n) = a.threads {
-                if n == 0 {
-                    return Err(BompError::invalid("--threads", "0; give at least 1"));
-                }
-                b = b.num_threads(n);
-            }
-            let pool = b
-                .build()
-                .map_err(|e| BompError::invalid("--threads", e.to_string()))?;
+            let pool = super::thread_pool(a.threads)?;
             let bar = progress(0, quiet, "records");
             let started = std::time::Instant::now();
             let summary = pool.install(|| {
