@@ -8,6 +8,7 @@ use bomp_solvers::QpBackend;
 use serde::Serialize;
 
 use crate::baselines::{rrt_star, up_over_down, RrtSettings, UodSettings};
+use crate::pipeline::BackendKind;
 use crate::scene::{
     prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene, SceneImages,
 };
@@ -156,6 +157,8 @@ pub struct BenchSettings {
     /// [`PlannerSettings::min_round_improvement`] of `bomp` and `bomp-nh` (default:
     /// [`WarmStartKind::planner_settings`]'s).
     pub learned_round_improvement: Option<f64>,
+    /// The QP backend of the bomp rows (default: [`BackendKind::default`]).
+    pub backend: BackendKind,
 }
 
 impl Default for BenchSettings {
@@ -169,6 +172,7 @@ impl Default for BenchSettings {
             nh_model: None,
             learned_growth: None,
             learned_round_improvement: None,
+            backend: BackendKind::default(),
         }
     }
 }
@@ -315,17 +319,33 @@ pub fn run_method(
                 Method::BompRuckig => (WarmStartKind::Ruckig, None),
                 _ => (WarmStartKind::Linear, None),
             };
-            let mut planner = kind.build(model)?.install(
-                Planner::new(
-                    robot.clone(),
-                    pick.env.clone(),
-                    bomp_solvers::ClarabelBackend::new(planner_clarabel_settings()),
-                )
-                .with_settings(ps),
-            );
-            let report = planner
-                .plan(&problem)
-                .map_err(|e| BompError::invalid("plan", e.to_string()))?;
+            macro_rules! plan_with {
+                ($backend:expr) => {{
+                    let mut planner = kind.build(model)?.install(
+                        Planner::new(robot.clone(), pick.env.clone(), $backend).with_settings(ps),
+                    );
+                    planner
+                        .plan(&problem)
+                        .map_err(|e| BompError::invalid("plan", e.to_string()))?
+                }};
+            }
+            let report = match settings.backend {
+                BackendKind::Clarabel => plan_with!(bomp_solvers::ClarabelBackend::new(
+                    planner_clarabel_settings()
+                )),
+                BackendKind::Riccati => plan_with!(bomp_solvers::RiccatiBackend::new(
+                    crate::planner_riccati_settings()
+                )),
+                #[cfg(feature = "osqp")]
+                BackendKind::Osqp => {
+                    plan_with!(bomp_solvers::OsqpBackend::new(Default::default()))
+                }
+                #[cfg(not(feature = "osqp"))]
+                BackendKind::Osqp => return Err(BompError::invalid(
+                    "--backend",
+                    "this build has no osqp backend; rebuild with `--features osqp` (needs cmake)",
+                )),
+            };
             let traj = report.trajectory.as_ref();
             let max_jerk = traj.map(|t| t.j.iter().map(|j| j.abs()).fold(0.0, f64::max));
             let mut r = record(

@@ -54,8 +54,8 @@ mod workcell;
 pub use error::BompError;
 pub use plan_error::PlanError;
 pub use planner::{
-    planner_clarabel_settings, PlanMetrics, PlanReport, PlanStatus, Planner, Progress, Trial,
-    CLEARANCE_HORIZON, CLEARANCE_SAMPLES_PER_SEGMENT,
+    planner_clarabel_settings, planner_riccati_settings, PlanMetrics, PlanReport, PlanStatus,
+    Planner, Progress, Trial, CLEARANCE_HORIZON, CLEARANCE_SAMPLES_PER_SEGMENT,
 };
 pub use problem::{GraspRecord, PlanningProblem};
 pub use sqp::{JacobianMode, LiftSeed, PlannerSettings, SearchMode};

@@ -29,6 +29,9 @@ pub enum BackendKind {
     Clarabel,
     /// OSQP (ADMM; needs the `osqp` cargo feature).
     Osqp,
+    /// The Riccati interior point ([`bomp_solvers::RiccatiBackend`]): the planner's QP solved
+    /// stage by stage.
+    Riccati,
 }
 
 impl BackendKind {
@@ -37,6 +40,7 @@ impl BackendKind {
         match self {
             BackendKind::Clarabel => "clarabel",
             BackendKind::Osqp => "osqp",
+            BackendKind::Riccati => "riccati",
         }
     }
 
@@ -45,9 +49,10 @@ impl BackendKind {
         match s {
             "clarabel" => Ok(BackendKind::Clarabel),
             "osqp" => Ok(BackendKind::Osqp),
+            "riccati" => Ok(BackendKind::Riccati),
             _ => Err(BompError::invalid(
                 what,
-                format!("'{s}'; expected 'clarabel' or 'osqp'"),
+                format!("'{s}'; expected 'clarabel', 'riccati' or 'osqp'"),
             )),
         }
     }
@@ -57,6 +62,7 @@ impl BackendKind {
         match self {
             BackendKind::Clarabel => true,
             BackendKind::Osqp => cfg!(feature = "osqp"),
+            BackendKind::Riccati => true,
         }
     }
 }
@@ -305,6 +311,11 @@ impl ScenePlanner {
                 env,
                 problem,
                 bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+            ),
+            BackendKind::Riccati => self.plan_with(
+                env,
+                problem,
+                bomp_solvers::RiccatiBackend::new(crate::planner_riccati_settings()),
             ),
             #[cfg(feature = "osqp")]
             BackendKind::Osqp => self.plan_with(

@@ -24,6 +24,15 @@ pub fn planner_clarabel_settings() -> bomp_solvers::ClarabelSettings {
     }
 }
 
+/// The Riccati backend's settings for the planner (its defaults, with the iteration limit of
+/// [`planner_clarabel_settings`]).
+pub fn planner_riccati_settings() -> bomp_solvers::RiccatiSettings {
+    bomp_solvers::RiccatiSettings {
+        max_iter: 50,
+        ..Default::default()
+    }
+}
+
 /// The reported clearance is exact below this distance (m) and capped at it above (queries
 /// look no farther, which keeps the final dense check cheap).
 pub const CLEARANCE_HORIZON: f64 = 0.1;

@@ -6,8 +6,13 @@
 
 use std::hint::black_box;
 
-use bomp_solvers::conformance::{perturb, planner_shaped_qp, planner_shaped_qp_with, PlannerShape};
-use bomp_solvers::{ClarabelBackend, ClarabelSettings, QpBackend, QpProblem, QpUpdate};
+use bomp_solvers::conformance::{
+    perturb, planner_shaped_qp, planner_shaped_qp_staged, planner_shaped_qp_with, PlannerShape,
+};
+use bomp_solvers::{
+    ClarabelBackend, ClarabelSettings, QpBackend, QpProblem, QpUpdate, RiccatiBackend,
+    RiccatiSettings,
+};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn update_all(next: &QpProblem) -> QpUpdate<'_> {
@@ -178,5 +183,32 @@ fn osqp(_: &mut Criterion) {
     eprintln!("osqp benches skipped: build with --features osqp");
 }
 
-criterion_group!(benches, clarabel, osqp);
+/// The Riccati interior point on the same QP with its staged description, and with the sparse
+/// LDLᵀ path (no stages).
+fn riccati(c: &mut Criterion) {
+    let qp = planner_shaped_qp_staged(0);
+    let mut g = c.benchmark_group("riccati");
+    let mut b = RiccatiBackend::new(Default::default());
+    b.setup(&qp).unwrap();
+    let out = b.solve().unwrap();
+    assert!(out.status.is_solved());
+    eprintln!(
+        "riccati: {} iterations per solve ({})",
+        out.iterations, out.details.raw_status
+    );
+    g.bench_function("solve", |bench| {
+        bench.iter(|| black_box(b.solve().unwrap()))
+    });
+    let mut sparse = RiccatiBackend::new(RiccatiSettings {
+        use_stages: false,
+        ..Default::default()
+    });
+    sparse.setup(&qp).unwrap();
+    g.bench_function("solve, sparse LDLᵀ", |bench| {
+        bench.iter(|| black_box(sparse.solve().unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, clarabel, riccati, osqp);
 criterion_main!(benches);

@@ -1280,6 +1280,43 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
     built.unwrap_or_else(QpProblem::trivial)
 }
 
+/// The staged description of [`planner_shaped_qp_with`]'s problems: states
+/// `x_t = (q_t, v_t, a_t)` (3J), inputs `u_t = (j_t, s_t)` (J + 1), dynamics rows
+/// `3(tJ + k) + {0, 1, 2}` for `q, v, a` of joint k.
+pub fn planner_shaped_stages(shape: PlannerShape) -> crate::StageStructure {
+    let h = shape.horizon.max(1);
+    let nj = shape.joints.max(1);
+    let block = 4 * nj;
+    let n_motion = h * block + 3 * nj;
+    crate::StageStructure::new(
+        h,
+        3 * nj,
+        nj + 1,
+        |t, k| t * block + k,
+        |t, k| {
+            if k < nj {
+                t * block + 3 * nj + k
+            } else {
+                n_motion + t
+            }
+        },
+        |t, k| {
+            let (kind, joint) = (k / nj, k % nj);
+            3 * (t * nj + joint) + kind
+        },
+    )
+    .expect("a valid shape")
+}
+
+/// [`planner_shaped_qp`] with its staged description attached
+/// ([`planner_shaped_stages`]), for structure-exploiting backends.
+pub fn planner_shaped_qp_staged(seed: u64) -> QpProblem {
+    let shape = PlannerShape::default();
+    planner_shaped_qp_with(seed, shape)
+        .with_stages(planner_shaped_stages(shape))
+        .expect("the planner-shaped description matches its problem")
+}
+
 /// A copy of `problem` changed the way one SQP iteration changes the next QP: same sparsity
 /// pattern and row kinds, P and the equality rows (the dynamics) unchanged, and every entry of
 /// q, every A entry of an inequality row and every finite bound of an inequality row moved by a

@@ -132,6 +132,13 @@ pub enum QpError {
         found: usize,
     },
 
+    /// A [`StageStructure`](crate::StageStructure) does not match the problem it describes.
+    #[error("the staged description does not match the problem: {what}")]
+    StageMismatch {
+        /// What does not match (naming the row, column or stage).
+        what: String,
+    },
+
     /// `update_values`, `warm_start` or `solve` was called before `setup`.
     #[error("the backend has no problem yet: call setup(&problem) first")]
     NotSetUp,

@@ -73,6 +73,8 @@ mod clarabel_backend;
 mod csc;
 mod error;
 mod problem;
+mod riccati;
+mod staged;
 
 #[cfg(feature = "osqp")]
 mod osqp_backend;
@@ -85,6 +87,8 @@ pub use clarabel_backend::{ClarabelBackend, ClarabelSettings};
 pub use csc::CscMatrix;
 pub use error::QpError;
 pub use problem::{KktResiduals, QpProblem, QpUpdate, RowKind};
+pub use riccati::{RiccatiBackend, RiccatiSettings};
+pub use staged::{StageStructure, StageVar};
 
 #[cfg(feature = "osqp")]
 pub use osqp_backend::{OsqpBackend, OsqpSettings, OSQP_INFTY};

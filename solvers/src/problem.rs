@@ -1,6 +1,6 @@
 //! The neutral QP form, its validation, and in-place value updates.
 
-use crate::{CscMatrix, QpError};
+use crate::{CscMatrix, QpError, StageStructure};
 
 /// A convex quadratic program in the neutral form
 ///
@@ -26,6 +26,7 @@ pub struct QpProblem {
     a: CscMatrix,
     l: Vec<f64>,
     u: Vec<f64>,
+    stages: Option<Box<StageStructure>>,
 }
 
 /// New values for a problem whose sparsity pattern stays fixed.
@@ -148,7 +149,14 @@ impl QpProblem {
         check_finite("q", &q)?;
         check_matrix_values("A", &a, &a.nzval)?;
         check_bounds(&l, &u)?;
-        Ok(Self { p, q, a, l, u })
+        Ok(Self {
+            p,
+            q,
+            a,
+            l,
+            u,
+            stages: None,
+        })
     }
 
     /// `min 0` over one variable with no rows: the smallest valid problem, used before a real one.
@@ -160,7 +168,26 @@ impl QpProblem {
             a: CscMatrix::zeros(0, 1),
             l: Vec::new(),
             u: Vec::new(),
+            stages: None,
         }
+    }
+
+    /// Attaches a staged description (see [`StageStructure`]) after checking it against this
+    /// problem's dimensions and sparsity patterns. Generic backends ignore it; structure-exploiting
+    /// ones ([`RiccatiBackend`](crate::RiccatiBackend)) use it. Value updates keep it (it is
+    /// structural only).
+    ///
+    /// # Errors
+    /// [`QpError::StageMismatch`] naming the first column, row or entry that does not fit.
+    pub fn with_stages(mut self, stages: StageStructure) -> Result<Self, QpError> {
+        stages.check(&self.p, &self.a)?;
+        self.stages = Some(Box::new(stages));
+        Ok(self)
+    }
+
+    /// The staged description, if one was attached.
+    pub fn stages(&self) -> Option<&StageStructure> {
+        self.stages.as_deref()
     }
 
     /// The upper triangle of P.

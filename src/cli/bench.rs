@@ -52,6 +52,9 @@ pub struct BenchArgs {
     /// `min_round_improvement` (m) of `bomp` and `bomp-nh` (default: 0.001).
     #[arg(long)]
     pub learned_round_improvement: Option<f64>,
+    /// QP backend of the bomp rows.
+    #[arg(long, value_enum, default_value_t = super::plan::BackendArg::Clarabel)]
+    pub backend: super::plan::BackendArg,
     #[command(flatten)]
     workcell: WorkcellArg,
 }
@@ -96,6 +99,7 @@ pub(super) fn run(
         nh_model: args.nh_model.clone(),
         learned_growth: args.learned_growth,
         learned_round_improvement: args.learned_round_improvement,
+        backend: args.backend.into(),
         ..BenchSettings::default()
     };
     let mut lines = match &args.out {

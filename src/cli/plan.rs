@@ -14,6 +14,18 @@ pub enum BackendArg {
     Clarabel,
     /// OSQP (ADMM, warm-started; needs the `osqp` cargo feature).
     Osqp,
+    /// The Riccati interior point (the planner's QP solved stage by stage).
+    Riccati,
+}
+
+impl From<BackendArg> for BackendKind {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Clarabel => BackendKind::Clarabel,
+            BackendArg::Osqp => BackendKind::Osqp,
+            BackendArg::Riccati => BackendKind::Riccati,
+        }
+    }
 }
 
 /// Arguments of `bomp plan`.
@@ -150,10 +162,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     }
     let box_model = BoxModel::from(args.box_model);
     let options = PlanOptions {
-        backend: match args.backend {
-            BackendArg::Clarabel => BackendKind::Clarabel,
-            BackendArg::Osqp => BackendKind::Osqp,
-        },
+        backend: args.backend.into(),
         mode: match args.mode {
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,

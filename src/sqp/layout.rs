@@ -19,7 +19,7 @@
 //! Acceleration is linear and jerk constant on a segment, so their knot/segment bounds are exact.
 
 use bomp_robots::JointLimits;
-use bomp_solvers::{CscMatrix, QpError, QpProblem};
+use bomp_solvers::{CscMatrix, QpError, QpProblem, StageStructure};
 
 /// Index arithmetic for the QP variables and rows.
 #[derive(Clone, Debug)]
@@ -240,6 +240,27 @@ impl Layout {
             .collect()
     }
 
+    /// The staged (optimal-control) description of this layout, for backends that exploit it
+    /// ([`bomp_solvers::RiccatiBackend`]): states `x_t = (q_t, v̂_t, â_t)` (3n per knot), inputs
+    /// `u_t = (ĵ_t, s_t)` (n + 1 per segment), and the dynamics rows 3a–3c. Every other row
+    /// touches one stage, or (the collision rows) two consecutive knots; the backend reads the
+    /// rest from the matrix itself.
+    pub fn stages(&self) -> Result<StageStructure, QpError> {
+        let n = self.n;
+        StageStructure::new(
+            self.h,
+            3 * n,
+            n + 1,
+            |t, k| match k / n {
+                0 => self.q(t, k % n),
+                1 => self.v(t, k % n),
+                _ => self.a(t, k % n),
+            },
+            |t, k| if k < n { self.j(t, k) } else { self.s(t) },
+            |t, k| self.row_dyn() + 3 * (t * n + k % n) + k / n,
+        )
+    }
+
     /// Builds the problem (pattern and values) and the map from triplet order to A's `nzval`.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
@@ -272,6 +293,7 @@ impl Layout {
         for t in 0..self.h {
             q[self.s(t)] = weight;
         }
-        Ok((QpProblem::new(p, q, a, l, u)?, p_map, a_map))
+        let qp = QpProblem::new(p, q, a, l, u)?.with_stages(self.stages()?)?;
+        Ok((qp, p_map, a_map))
     }
 }

@@ -1,0 +1,845 @@
+//! [`RiccatiBackend`]: a primal-dual interior point (Mehrotra predictor-corrector) whose Newton
+//! systems are solved by Riccati recursions over the stages of a staged QP, with faer for the
+//! dense block algebra; problems without a [`StageStructure`](crate::StageStructure) use a faer
+//! sparse LDLᵀ of the KKT matrix instead.
+//!
+//! ## The method (written for this crate)
+//!
+//! Every row with finite bounds gets a slack per finite side, `aᵢᵀx + s_u = u`,
+//! `aᵢᵀx − s_l = l` (`s ≥ 0`, duals `λ ≥ 0`), equalities keep their multiplier. Each iteration
+//! solves one Newton system of the form
+//!
+//! ```text
+//! [ P   Aᵀ ] [dx]   [b₁]        D = 0 on equalities, 1/(λ_u/s_u + λ_l/s_l) on inequalities,
+//! [ A  −D  ] [dy] = [b₂]        "∞" on free rows
+//! ```
+//!
+//! twice (Mehrotra's affine predictor, then the centred corrector with the same factorization),
+//! and takes the longest step that keeps `s, λ` positive (×0.99). It stops when the primal and
+//! dual residuals and the mean complementarity are below the tolerances (relative to the data),
+//! and reports primal or dual infeasibility when the iterates' directions satisfy the
+//! certificate conditions (a `δy` with `Aᵀδy ≈ 0` and a negative support value; a `δx` with
+//! `Pδx ≈ 0`, `qᵀδx < 0` in the recession cone of the rows).
+//!
+//! The iterates start from the solution of a regularized least-squares problem (weights D = 1)
+//! shifted into the interior (Mehrotra's rule). No warm start: like Clarabel, an interior point
+//! gains little from one.
+
+// Index loops over rows, stages and block entries read like the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
+mod sparse;
+mod staged;
+
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{check_warm_start, no_iterate};
+use crate::{
+    BackendDetails, Capabilities, QpBackend, QpError, QpOutcome, QpProblem, QpStatus, QpUpdate,
+};
+use sparse::SparseKkt;
+use staged::StagedKkt;
+
+/// Settings of [`RiccatiBackend`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RiccatiSettings {
+    /// Maximum interior-point iterations (default 100).
+    pub max_iter: u32,
+    /// Primal and dual feasibility tolerance, relative to the data (default 1e-8).
+    pub tol_feas: f64,
+    /// Complementarity (gap) tolerance, relative to the objective (default 1e-8).
+    pub tol_gap: f64,
+    /// Tolerance of the infeasibility certificates, relative (default 1e-8).
+    pub tol_infeas: f64,
+    /// Use the Riccati recursion when the problem carries a staged description (default true;
+    /// `false` always uses the sparse LDLᵀ, for comparisons).
+    pub use_stages: bool,
+}
+
+impl Default for RiccatiSettings {
+    fn default() -> Self {
+        Self {
+            max_iter: 100,
+            tol_feas: 1e-8,
+            tol_gap: 1e-8,
+            tol_infeas: 1e-8,
+            use_stages: true,
+        }
+    }
+}
+
+impl RiccatiSettings {
+    fn check(&self) -> Result<(), QpError> {
+        let positive = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(QpError::InvalidSettings {
+                    field,
+                    reason: format!("{v} (must be a positive finite number)"),
+                })
+            }
+        };
+        positive("tol_feas", self.tol_feas)?;
+        positive("tol_gap", self.tol_gap)?;
+        positive("tol_infeas", self.tol_infeas)?;
+        if self.max_iter == 0 {
+            return Err(QpError::InvalidSettings {
+                field: "max_iter",
+                reason: "0 (must be at least 1)".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The Riccati interior-point backend (see the [module docs](self)).
+pub struct RiccatiBackend {
+    settings: RiccatiSettings,
+    time_limit: Option<Duration>,
+    state: Option<State>,
+}
+
+struct State {
+    problem: QpProblem,
+    sparse: Option<SparseKkt>,
+    staged: Option<StagedKkt>,
+}
+
+/// Which Newton-system solver an iteration used.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Solver {
+    Staged,
+    Sparse,
+}
+
+impl QpBackend for RiccatiBackend {
+    type Settings = RiccatiSettings;
+
+    fn new(settings: RiccatiSettings) -> Self {
+        Self {
+            settings,
+            time_limit: None,
+            state: None,
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        "riccati"
+    }
+
+    fn capabilities(&self) -> Capabilities {
+        Capabilities {
+            warm_start: false,
+            update_values: true,
+        }
+    }
+
+    fn set_time_limit(&mut self, limit: Option<Duration>) {
+        self.time_limit = limit;
+    }
+
+    fn setup(&mut self, problem: &QpProblem) -> Result<(), QpError> {
+        self.state = None;
+        self.settings.check()?;
+        let staged = match (self.settings.use_stages, problem.stages()) {
+            // `with_stages` checked the description; `new` fails only for channels too wide
+            // for the stack-sized blocks, which the sparse path then handles.
+            (true, Some(stages)) => StagedKkt::new(problem, stages).ok(),
+            _ => None,
+        };
+        self.state = Some(State {
+            problem: problem.clone(),
+            sparse: None,
+            staged,
+        });
+        Ok(())
+    }
+
+    fn update_values(&mut self, update: &QpUpdate<'_>) -> Result<(), QpError> {
+        let state = self.state.as_mut().ok_or(QpError::NotSetUp)?;
+        state.problem.update(update)
+    }
+
+    fn warm_start(&mut self, x: &[f64], y: Option<&[f64]>) -> Result<(), QpError> {
+        let state = self.state.as_ref().ok_or(QpError::NotSetUp)?;
+        check_warm_start(
+            state.problem.num_vars(),
+            state.problem.num_constraints(),
+            x,
+            y,
+        )
+    }
+
+    fn solve(&mut self) -> Result<QpOutcome, QpError> {
+        let start = Instant::now();
+        let deadline = self.time_limit.map(|d| start + d);
+        let settings = self.settings.clone();
+        let state = self.state.as_mut().ok_or(QpError::NotSetUp)?;
+        let mut details = BackendDetails::default();
+        let mut solver = if state.staged.is_some() {
+            Solver::Staged
+        } else {
+            Solver::Sparse
+        };
+        let mut result = run(state, solver, &settings, deadline);
+        if let Err(why) = &result {
+            if solver == Solver::Staged {
+                // The staged path could not handle these values (e.g. a dynamics row that is no
+                // longer an equality): solve the same problem with the sparse LDLᵀ.
+                details.message = Some(format!("staged solve fell back to sparse LDLᵀ: {why}"));
+                solver = Solver::Sparse;
+                result = run(state, solver, &settings, deadline);
+            }
+        }
+        let n = state.problem.num_vars();
+        let m = state.problem.num_constraints();
+        let (status, x, y, iterations, message) = match result {
+            Ok(r) => (r.status, r.x, r.y, r.iterations, r.message),
+            Err(why) => {
+                let (x, y, _) = no_iterate(QpStatus::NumericalError, n, m);
+                (QpStatus::NumericalError, x, y, 0, Some(why))
+            }
+        };
+        if let Some(msg) = message {
+            details.message = Some(match details.message.take() {
+                Some(prev) => format!("{prev}; {msg}"),
+                None => msg,
+            });
+        }
+        details.raw_status = format!(
+            "{status:?} ({})",
+            match solver {
+                Solver::Staged => "riccati",
+                Solver::Sparse => "sparse ldlt",
+            }
+        );
+        let (x, y, objective) = match status {
+            QpStatus::PrimalInfeasible => {
+                details.primal_infeasibility_certificate = Some(y);
+                no_iterate(status, n, m)
+            }
+            QpStatus::DualInfeasible => {
+                details.dual_infeasibility_certificate = Some(x);
+                no_iterate(status, n, m)
+            }
+            _ => {
+                let objective = state.problem.objective(&x);
+                (x, y, objective)
+            }
+        };
+        Ok(QpOutcome {
+            status,
+            x,
+            y,
+            objective,
+            iterations,
+            solve_time: start.elapsed(),
+            details,
+        })
+    }
+}
+
+/// What one interior-point run returns (the backend wraps it into a [`QpOutcome`]).
+struct RunResult {
+    status: QpStatus,
+    /// Final iterate, or the dual-infeasibility direction.
+    x: Vec<f64>,
+    /// Final multipliers, or the primal-infeasibility direction.
+    y: Vec<f64>,
+    iterations: u32,
+    message: Option<String>,
+}
+
+/// Row classes of the current bounds.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Row {
+    Eq,
+    Ineq { upper: bool, lower: bool },
+    Free,
+}
+
+/// The Newton-system solver an iteration uses, by reference.
+enum Kkt<'a> {
+    Staged(&'a mut StagedKkt),
+    Sparse(&'a mut SparseKkt),
+}
+
+impl Kkt<'_> {
+    fn factor(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
+        match self {
+            Kkt::Staged(k) => k.factor(qp, d),
+            Kkt::Sparse(k) => k.factor(qp, d),
+        }
+    }
+    fn solve(&mut self, qp: &QpProblem, b1: &[f64], b2: &[f64], dz: &mut [f64], dy: &mut [f64]) {
+        match self {
+            Kkt::Staged(k) => k.solve(qp, b1, b2, dz, dy),
+            Kkt::Sparse(k) => k.solve(qp, b1, b2, dz, dy),
+        }
+    }
+}
+
+/// Weight of a free row (no bound): its multiplier step is `(aᵀdx − b₂)/D ≈ 0`.
+const FREE_ROW_D: f64 = 1e30;
+
+/// `out = A x` (the structure was validated when the problem was built).
+pub(crate) fn mul(a: &crate::CscMatrix, x: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for (j, &xj) in x.iter().enumerate() {
+        if xj != 0.0 {
+            for k in a.colptr[j]..a.colptr[j + 1] {
+                out[a.rowval[k]] += a.nzval[k] * xj;
+            }
+        }
+    }
+}
+
+/// `out = Aᵀ y`.
+pub(crate) fn mul_t(a: &crate::CscMatrix, y: &[f64], out: &mut [f64]) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for k in a.colptr[j]..a.colptr[j + 1] {
+            acc += a.nzval[k] * y[a.rowval[k]];
+        }
+        *o = acc;
+    }
+}
+
+/// `out = P x` for P given by its upper triangle.
+pub(crate) fn mul_sym(p: &crate::CscMatrix, x: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for j in 0..p.ncols {
+        for k in p.colptr[j]..p.colptr[j + 1] {
+            let (i, v) = (p.rowval[k], p.nzval[k]);
+            out[i] += v * x[j];
+            if i != j {
+                out[j] += v * x[i];
+            }
+        }
+    }
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, x| a.max(x.abs()))
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Runs the interior point on the state's problem with the chosen Newton solver. `Err` only
+/// when the Newton solver itself cannot run (the caller may retry with the other one).
+fn run(
+    state: &mut State,
+    solver: Solver,
+    settings: &RiccatiSettings,
+    deadline: Option<Instant>,
+) -> Result<RunResult, String> {
+    let qp = &state.problem;
+    let (n, m) = (qp.num_vars(), qp.num_constraints());
+    if solver == Solver::Sparse && state.sparse.is_none() {
+        state.sparse = Some(SparseKkt::new(qp)?);
+    }
+    let mut kkt = match solver {
+        Solver::Staged => Kkt::Staged(state.staged.as_mut().expect("staged solver exists")),
+        Solver::Sparse => Kkt::Sparse(state.sparse.as_mut().expect("sparse solver exists")),
+    };
+    let (l, u) = (qp.l(), qp.u());
+    let rows: Vec<Row> = l
+        .iter()
+        .zip(u)
+        .map(|(&l, &u)| match (l.is_finite(), u.is_finite()) {
+            (true, true) if l == u => Row::Eq,
+            (false, false) => Row::Free,
+            (lower, upper) => Row::Ineq { upper, lower },
+        })
+        .collect();
+    let n_sides: usize = rows
+        .iter()
+        .map(|r| match r {
+            Row::Ineq { upper, lower } => usize::from(*upper) + usize::from(*lower),
+            _ => 0,
+        })
+        .sum();
+    let out_of_time = |iterations: u32, x: &[f64], y: &[f64]| RunResult {
+        status: QpStatus::TimeLimit,
+        x: x.to_vec(),
+        y: y.to_vec(),
+        iterations,
+        message: None,
+    };
+    if deadline.is_some_and(|d| Instant::now() >= d) {
+        return Ok(out_of_time(0, &vec![0.0; n], &vec![0.0; m]));
+    }
+
+    // Data scales for the relative tolerances.
+    let q = qp.q();
+    let bound_scale = l
+        .iter()
+        .chain(u)
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |a, v| a.max(v.abs()));
+
+    // --- Initial point: min ½xᵀPx + qᵀx + ½‖A_I x − target‖² s.t. A_E x = b_E; the duals from
+    // its multipliers y = A_I x − target; both shifted into the interior. ---
+    let mut d = vec![0.0; m];
+    let mut b1: Vec<f64> = q.iter().map(|v| -v).collect();
+    // The rows' least-squares weight grows with the linear cost, so that a large penalty weight
+    // (the planner's slack cost) cannot push the start far outside the rows.
+    let d_init = 1.0 / inf_norm(q).max(1.0);
+    let mut b2 = vec![0.0; m];
+    for i in 0..m {
+        match rows[i] {
+            Row::Eq => {
+                d[i] = 0.0;
+                b2[i] = l[i];
+            }
+            Row::Ineq { upper, lower } => {
+                d[i] = d_init;
+                b2[i] = match (upper, lower) {
+                    (true, true) => 0.5 * (l[i] + u[i]),
+                    (true, false) => u[i],
+                    _ => l[i],
+                };
+            }
+            Row::Free => d[i] = FREE_ROW_D,
+        }
+    }
+    kkt.factor(qp, &d)?;
+    let mut x = vec![0.0; n];
+    let mut y = vec![0.0; m];
+    kkt.solve(qp, &b1, &b2, &mut x, &mut y);
+    let mut ax = vec![0.0; m];
+    mul(qp.a(), &x, &mut ax);
+    let (mut su, mut sl, mut lu, mut ll) = (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    for i in 0..m {
+        if let Row::Ineq { upper, lower } = rows[i] {
+            if upper {
+                su[i] = u[i] - ax[i];
+                lu[i] = y[i];
+            }
+            if lower {
+                sl[i] = ax[i] - l[i];
+                ll[i] = -y[i];
+            }
+        }
+    }
+    let mut ye = vec![0.0; m];
+    for i in 0..m {
+        if rows[i] == Row::Eq {
+            ye[i] = y[i];
+        }
+    }
+    shift_into_interior(&rows, &mut su, &mut sl, &mut lu, &mut ll);
+
+    // --- Iterations. ---
+    let mut rd = vec![0.0; n];
+    let mut px = vec![0.0; n];
+    let mut aty = vec![0.0; n];
+    let (mut ru, mut rl) = (vec![0.0; m], vec![0.0; m]);
+    let (mut rcu, mut rcl) = (vec![0.0; m], vec![0.0; m]);
+    let mut dz = vec![0.0; n];
+    let mut dy = vec![0.0; m];
+    let mut adz = vec![0.0; m];
+    let (mut dsu, mut dsl, mut dlu, mut dll) =
+        (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let mut tiny_steps = 0;
+    for it in 0..settings.max_iter {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            let yc = combined_y(&rows, &ye, &lu, &ll);
+            return Ok(out_of_time(it, &x, &yc));
+        }
+        // Residuals.
+        let yc = combined_y(&rows, &ye, &lu, &ll);
+        mul_sym(qp.p(), &x, &mut px);
+        mul_t(qp.a(), &yc, &mut aty);
+        mul(qp.a(), &x, &mut ax);
+        for j in 0..n {
+            rd[j] = px[j] + q[j] + aty[j];
+        }
+        let mut pres = 0.0f64;
+        let mut viol = 0.0f64;
+        let mut gap = 0.0;
+        for i in 0..m {
+            match rows[i] {
+                Row::Eq => {
+                    ru[i] = ax[i] - l[i];
+                    pres = pres.max(ru[i].abs());
+                    viol = viol.max(ru[i].abs());
+                }
+                Row::Ineq { upper, lower } => {
+                    if upper {
+                        ru[i] = ax[i] + su[i] - u[i];
+                        pres = pres.max(ru[i].abs());
+                        viol = viol.max(ax[i] - u[i]);
+                        gap += su[i] * lu[i];
+                    }
+                    if lower {
+                        rl[i] = ax[i] - sl[i] - l[i];
+                        pres = pres.max(rl[i].abs());
+                        viol = viol.max(l[i] - ax[i]);
+                        gap += sl[i] * ll[i];
+                    }
+                }
+                Row::Free => {}
+            }
+        }
+        let mu = if n_sides > 0 {
+            gap / n_sides as f64
+        } else {
+            0.0
+        };
+        let obj = 0.5 * dot(&x, &px) + dot(q, &x);
+        let dres = inf_norm(&rd);
+        let dscale = 1.0 + inf_norm(&px).max(inf_norm(q)).max(inf_norm(&aty));
+        let pscale = 1.0 + inf_norm(&ax).max(bound_scale);
+        if pres <= settings.tol_feas * pscale
+            && viol <= settings.tol_feas * pscale
+            && dres <= settings.tol_feas * dscale
+            && gap <= settings.tol_gap * (1.0 + obj.abs())
+        {
+            return Ok(RunResult {
+                status: QpStatus::Solved,
+                x,
+                y: yc,
+                iterations: it,
+                message: None,
+            });
+        }
+
+        // Newton matrix weights.
+        for i in 0..m {
+            d[i] = match rows[i] {
+                Row::Eq => 0.0,
+                Row::Free => FREE_ROW_D,
+                Row::Ineq { upper, lower } => {
+                    let mut sigma = 0.0;
+                    if upper {
+                        sigma += lu[i] / su[i];
+                    }
+                    if lower {
+                        sigma += ll[i] / sl[i];
+                    }
+                    (1.0 / sigma).min(FREE_ROW_D)
+                }
+            };
+        }
+        kkt.factor(qp, &d)?;
+
+        // Predictor (σ = 0), then corrector.
+        for i in 0..m {
+            rcu[i] = su[i] * lu[i];
+            rcl[i] = sl[i] * ll[i];
+        }
+        let mut alpha = 0.0;
+        for pass in 0..2 {
+            for j in 0..n {
+                b1[j] = -rd[j];
+            }
+            for i in 0..m {
+                b2[i] = match rows[i] {
+                    Row::Eq => -ru[i],
+                    Row::Free => 0.0,
+                    Row::Ineq { upper, lower } => {
+                        let mut xi = 0.0;
+                        if upper {
+                            xi += (lu[i] * ru[i] - rcu[i]) / su[i];
+                        }
+                        if lower {
+                            xi += (rcl[i] + ll[i] * rl[i]) / sl[i];
+                        }
+                        -xi * d[i]
+                    }
+                };
+            }
+            kkt.solve(qp, &b1, &b2, &mut dz, &mut dy);
+            mul(qp.a(), &dz, &mut adz);
+            for i in 0..m {
+                if let Row::Ineq { upper, lower } = rows[i] {
+                    // Slack steps from the linearized rows (exact), dual steps consistent with
+                    // the solver's combined multiplier step dy = dλ_u − dλ_l: the side farther
+                    // from its bound by the complementarity formula (well conditioned there),
+                    // the other from dy (dividing by a vanishing slack would amplify rounding).
+                    if upper {
+                        dsu[i] = -ru[i] - adz[i];
+                    }
+                    if lower {
+                        dsl[i] = rl[i] + adz[i];
+                    }
+                    match (upper, lower) {
+                        (true, false) => dlu[i] = dy[i],
+                        (false, true) => dll[i] = -dy[i],
+                        _ => {
+                            if su[i] >= sl[i] {
+                                dlu[i] = -(rcu[i] + lu[i] * dsu[i]) / su[i];
+                                dll[i] = dlu[i] - dy[i];
+                            } else {
+                                dll[i] = -(rcl[i] + ll[i] * dsl[i]) / sl[i];
+                                dlu[i] = dy[i] + dll[i];
+                            }
+                        }
+                    }
+                }
+            }
+            alpha = max_step(&rows, &su, &dsu, &sl, &dsl, &lu, &dlu, &ll, &dll);
+            if pass == 0 {
+                // Infeasibility certificates along the predictor direction.
+                if let Some(status) = certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings) {
+                    let (xs, ys) = match status {
+                        QpStatus::DualInfeasible => (dz.clone(), vec![0.0; m]),
+                        _ => (vec![0.0; n], combined_y(&rows, &dy, &dlu, &dll)),
+                    };
+                    return Ok(RunResult {
+                        status,
+                        x: xs,
+                        y: ys,
+                        iterations: it + 1,
+                        message: None,
+                    });
+                }
+                if n_sides == 0 {
+                    break; // equality-constrained: the Newton step is exact
+                }
+                let mut gap_aff = 0.0;
+                for i in 0..m {
+                    if let Row::Ineq { upper, lower } = rows[i] {
+                        if upper {
+                            gap_aff += (su[i] + alpha * dsu[i]) * (lu[i] + alpha * dlu[i]);
+                        }
+                        if lower {
+                            gap_aff += (sl[i] + alpha * dsl[i]) * (ll[i] + alpha * dll[i]);
+                        }
+                    }
+                }
+                let mu_aff = gap_aff / n_sides as f64;
+                let sigma = (mu_aff / mu).clamp(0.0, 1.0).powi(3);
+                for i in 0..m {
+                    rcu[i] = su[i] * lu[i] + dsu[i] * dlu[i] - sigma * mu;
+                    rcl[i] = sl[i] * ll[i] + dsl[i] * dll[i] - sigma * mu;
+                }
+            }
+        }
+        let step = (0.99 * alpha).min(1.0);
+        if step < 1e-10 {
+            tiny_steps += 1;
+            if tiny_steps >= 3 {
+                let yc = combined_y(&rows, &ye, &lu, &ll);
+                return Ok(RunResult {
+                    status: QpStatus::NumericalError,
+                    x,
+                    y: yc,
+                    iterations: it + 1,
+                    message: Some("the interior point stopped making progress".into()),
+                });
+            }
+        } else {
+            tiny_steps = 0;
+        }
+        for j in 0..n {
+            x[j] += step * dz[j];
+        }
+        for i in 0..m {
+            match rows[i] {
+                Row::Eq => ye[i] += step * dy[i],
+                Row::Ineq { upper, lower } => {
+                    if upper {
+                        su[i] += step * dsu[i];
+                        lu[i] += step * dlu[i];
+                    }
+                    if lower {
+                        sl[i] += step * dsl[i];
+                        ll[i] += step * dll[i];
+                    }
+                }
+                Row::Free => {}
+            }
+        }
+    }
+    let yc = combined_y(&rows, &ye, &lu, &ll);
+    Ok(RunResult {
+        status: QpStatus::MaxIterations,
+        x,
+        y: yc,
+        iterations: settings.max_iter,
+        message: None,
+    })
+}
+
+/// The multiplier of every row in this crate's convention: the equality multiplier, or
+/// `λ_u − λ_l`, or 0 for a free row.
+fn combined_y(rows: &[Row], ye: &[f64], lu: &[f64], ll: &[f64]) -> Vec<f64> {
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| match r {
+            Row::Eq => ye[i],
+            Row::Ineq { upper, lower } => {
+                (if *upper { lu[i] } else { 0.0 }) - (if *lower { ll[i] } else { 0.0 })
+            }
+            Row::Free => 0.0,
+        })
+        .collect()
+}
+
+/// Mehrotra's starting-point shift: make slacks and duals positive and balanced.
+fn shift_into_interior(
+    rows: &[Row],
+    su: &mut [f64],
+    sl: &mut [f64],
+    lu: &mut [f64],
+    ll: &mut [f64],
+) {
+    let sides = || {
+        rows.iter()
+            .enumerate()
+            .flat_map(|(i, r)| match r {
+                Row::Ineq { upper, lower } => [
+                    (*upper).then_some((i, true)),
+                    (*lower).then_some((i, false)),
+                ],
+                _ => [None, None],
+            })
+            .flatten()
+    };
+    let (mut smin, mut lmin) = (f64::INFINITY, f64::INFINITY);
+    for (i, up) in sides() {
+        let (s, l) = if up { (su[i], lu[i]) } else { (sl[i], ll[i]) };
+        smin = smin.min(s);
+        lmin = lmin.min(l);
+    }
+    if !smin.is_finite() {
+        return;
+    }
+    let ds = (-1.5 * smin).max(0.0);
+    let dl = (-1.5 * lmin).max(0.0);
+    let (mut sl_dot, mut ssum, mut lsum) = (0.0, 0.0, 0.0);
+    for (i, up) in sides() {
+        let (s, l) = if up {
+            (&mut su[i], &mut lu[i])
+        } else {
+            (&mut sl[i], &mut ll[i])
+        };
+        *s += ds;
+        *l += dl;
+        sl_dot += *s * *l;
+        ssum += *s;
+        lsum += *l;
+    }
+    let hs = if lsum > 0.0 { 0.5 * sl_dot / lsum } else { 0.0 };
+    let hl = if ssum > 0.0 { 0.5 * sl_dot / ssum } else { 0.0 };
+    for (i, up) in sides() {
+        let (s, l) = if up {
+            (&mut su[i], &mut lu[i])
+        } else {
+            (&mut sl[i], &mut ll[i])
+        };
+        *s = (*s + hs).max(1e-8);
+        *l = (*l + hl).max(1e-8);
+    }
+}
+
+/// The longest step in (0, ∞) that keeps every slack and dual nonnegative.
+#[allow(clippy::too_many_arguments)]
+fn max_step(
+    rows: &[Row],
+    su: &[f64],
+    dsu: &[f64],
+    sl: &[f64],
+    dsl: &[f64],
+    lu: &[f64],
+    dlu: &[f64],
+    ll: &[f64],
+    dll: &[f64],
+) -> f64 {
+    let mut alpha = f64::INFINITY;
+    let mut limit = |v: f64, dv: f64| {
+        if dv < 0.0 {
+            alpha = alpha.min(-v / dv);
+        }
+    };
+    for (i, r) in rows.iter().enumerate() {
+        if let Row::Ineq { upper, lower } = r {
+            if *upper {
+                limit(su[i], dsu[i]);
+                limit(lu[i], dlu[i]);
+            }
+            if *lower {
+                limit(sl[i], dsl[i]);
+                limit(ll[i], dll[i]);
+            }
+        }
+    }
+    alpha
+}
+
+/// Checks the predictor direction for a primal or dual infeasibility certificate.
+#[allow(clippy::too_many_arguments)]
+fn certificate(
+    qp: &QpProblem,
+    rows: &[Row],
+    dz: &[f64],
+    adz: &[f64],
+    dye: &[f64],
+    dlu: &[f64],
+    dll: &[f64],
+    settings: &RiccatiSettings,
+) -> Option<QpStatus> {
+    let eps = settings.tol_infeas;
+    let (l, u) = (qp.l(), qp.u());
+    // Dual infeasibility: δx with Pδx ≈ 0, qᵀδx < 0, Aδx in the recession cone (the cheap
+    // tests first; the product with P only for a candidate).
+    let nx = inf_norm(dz);
+    if nx > 0.0 && dot(qp.q(), dz) / nx < -eps {
+        let cone_ok = rows.iter().enumerate().all(|(i, r)| {
+            let v = adz[i] / nx;
+            match r {
+                Row::Eq => v.abs() <= eps,
+                Row::Ineq { upper, lower } => (!*upper || v <= eps) && (!*lower || v >= -eps),
+                Row::Free => true,
+            }
+        });
+        if cone_ok {
+            let mut pdx = vec![0.0; dz.len()];
+            mul_sym(qp.p(), dz, &mut pdx);
+            if inf_norm(&pdx) / nx <= eps {
+                return Some(QpStatus::DualInfeasible);
+            }
+        }
+    }
+    // Primal infeasibility: δy with uᵀδy⁺ − lᵀδy⁻ < 0 and Aᵀδy ≈ 0.
+    let mut support = 0.0;
+    let mut ny = 0.0f64;
+    for (i, r) in rows.iter().enumerate() {
+        let v = match r {
+            Row::Eq => dye[i],
+            Row::Ineq { upper, lower } => {
+                (if *upper { dlu[i] } else { 0.0 }) - (if *lower { dll[i] } else { 0.0 })
+            }
+            Row::Free => 0.0,
+        };
+        ny = ny.max(v.abs());
+        if v > 0.0 {
+            if !u[i].is_finite() {
+                return None;
+            }
+            support += u[i] * v;
+        } else if v < 0.0 {
+            if !l[i].is_finite() {
+                return None;
+            }
+            support += l[i] * v;
+        }
+    }
+    if ny > 0.0 && support / ny < -eps {
+        let dyc = combined_y(rows, dye, dlu, dll);
+        let mut aty = vec![0.0; dz.len()];
+        mul_t(qp.a(), &dyc, &mut aty);
+        if inf_norm(&aty) / ny <= eps {
+            return Some(QpStatus::PrimalInfeasible);
+        }
+    }
+    None
+}

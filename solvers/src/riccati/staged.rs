@@ -1,0 +1,1104 @@
+//! The staged Newton-system solver: Riccati recursions per channel and stage, and a dense Schur
+//! complement (faer) for the rows that couple channels or stages.
+//!
+//! The interior point's Newton system is `[P, Aᵀ; A, −D] [dx; dy] = [b₁; b₂]`. With the
+//! [`StageStructure`], its rows split into:
+//!
+//! - **dynamics rows** — eliminated by the recursion: `x_{t+1} = A_t x_t + B_t u_t + c_t`;
+//! - **initial-state fixings** (a single-entry equality on `x_0[k]`) — eliminated: `x_0[k]` is
+//!   known;
+//! - **local rows** — inequalities whose entries lie in one stage and one *channel*; their
+//!   `σ aaᵀ` (σ = 1/D) joins that stage's Hessian block;
+//! - **coupling rows** — every other row (rows spanning channels or stages, e.g. the planner's
+//!   collision rows, and equalities such as the terminal state). With `K` the system of the first
+//!   three kinds and `C` these rows, `dy_C` solves the dense system
+//!   `(C K⁻¹ Cᵀ + D_C) dy_C = C K⁻¹ r − b₂_C` (Cholesky in faer) and `dx = K⁻¹(r − Cᵀ dy_C)`.
+//!
+//! A **channel** is a set of state and input components that neither the dynamics nor P couple to
+//! the others (found by union-find over the patterns): for the planner, each joint's
+//! `(q, v̂, â; ĵ)` is one channel of 3 states and 1 input, and the collision slack another of 0
+//! states and 1 input. `K⁻¹` is then one small backward Riccati recursion (value function
+//! `½xᵀP_t x + p_tᵀx`, feedback `u = K_t x + k_t` from the Cholesky factor of `Q_uu`) and one
+//! forward rollout per channel. The blocks are a few entries wide, so they are written out here
+//! (a call into faer would cost more than their arithmetic); the Schur complement, of the size
+//! of the coupling rows, is where faer's dense Cholesky is used.
+//!
+//! The multipliers of the eliminated equalities come last, from stationarity, stage by stage
+//! backwards (each dynamics row has one entry on the next knot).
+
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+
+use crate::staged::{StageStructure, StageVar};
+use crate::{QpError, QpProblem};
+
+/// Regularization added to every stage Hessian diagonal (keeps `Q_uu` and a free `x_0`
+/// block positive definite when P is only semidefinite).
+const DELTA: f64 = 1e-10;
+
+/// Where an entry of a dynamics row sits.
+#[derive(Clone, Copy, Debug)]
+enum DynEntry {
+    /// The row's own `x_{t+1}[k]`.
+    Own,
+    /// `x_t[k']` (channel-local index).
+    State(usize),
+    /// `u_t[j]` (channel-local index).
+    Input(usize),
+}
+
+/// One channel's components and its per-stage factors.
+struct Channel {
+    /// Stage-local state indices (`0..nx`) of this channel.
+    states: Vec<usize>,
+    /// Stage-local input indices (`0..nu`).
+    inputs: Vec<usize>,
+    /// Per stage t < N: A (s×s, row-major), B (s×r).
+    a: Vec<Vec<f64>>,
+    b: Vec<Vec<f64>>,
+    /// Per knot t ≤ N: the stage Hessian block ((s+r)×(s+r) for t < N, s×s for t = N),
+    /// row-major, states first.
+    h: Vec<Vec<f64>>,
+    /// Per knot: value-function Hessian P_t (s×s).
+    p: Vec<Vec<f64>>,
+    /// Per stage: Cholesky factor of Q_uu (r×r, lower), K_t (r×s), Q_xu (s×r).
+    luu: Vec<Vec<f64>>,
+    k: Vec<Vec<f64>>,
+    qxu: Vec<Vec<f64>>,
+    /// Per stage: P_{t+1} A and P_{t+1} B (cached products of the backward pass).
+    pa: Vec<Vec<f64>>,
+    pb: Vec<Vec<f64>>,
+    /// Free initial states (channel-local) and the Cholesky factor of P_0 on them.
+    free0: Vec<usize>,
+    l0: Vec<f64>,
+    /// Scratch of one solve: p_t ((N+1)·s) and k_t (N·r).
+    pv: Vec<f64>,
+    kv: Vec<f64>,
+    /// QP columns of this channel's states (`t * s + i`) and inputs (`t * r + j`).
+    cols_x: Vec<usize>,
+    cols_u: Vec<usize>,
+    /// Scratch: the rollout states ((N+1)·s), and three vectors of max(s, r).
+    xv: Vec<f64>,
+    t1: Vec<f64>,
+    t2: Vec<f64>,
+    t3: Vec<f64>,
+}
+
+/// A row's entries: (nz index into A.nzval, column).
+type RowEntries = Vec<(usize, usize)>;
+
+/// The staged Newton-system solver (see the module docs).
+pub(crate) struct StagedKkt {
+    n: usize,
+    horizon: usize,
+    nx: usize,
+    /// Column of every (stage, local) variable and the inverse map.
+    roles: Vec<StageVar>,
+    /// Channel and channel-local position of each stage-local state / input.
+    state_channel: Vec<(usize, usize)>,
+    input_channel: Vec<(usize, usize)>,
+    channels: Vec<Channel>,
+    /// Every row's entries (transposed pattern of A).
+    row_entries: Vec<RowEntries>,
+    /// QP column of `x_t[k]` at `t * nx + k`.
+    state_cols: Vec<usize>,
+    /// Per row: `Some((t, k))` for the dynamics of `x_{t+1}[k]`.
+    dyn_of_row: Vec<Option<(usize, usize)>>,
+    /// The dynamics row of `x_{t+1}[k]` at `t * nx + k`.
+    dyn_index: Vec<usize>,
+    /// Dynamics-row entry roles, parallel to `row_entries`.
+    dyn_roles: Vec<Vec<DynEntry>>,
+    /// The coefficient of each dynamics row on its own `x_{t+1}[k]` (`t * nx + k`), per
+    /// factorization.
+    own: Vec<f64>,
+    /// Per row: `Some((stage, channel))` if the pattern lies in one stage and one channel.
+    local_of_row: Vec<Option<(usize, usize)>>,
+    /// P's entries: (nz index, stage, channel, local i, local j) with local indices into the
+    /// stage block (states first).
+    p_entries: Vec<(usize, usize, usize, usize, usize)>,
+
+    // --- per factorization ---
+    /// Row weights σ = 1/D of the local inequality rows (0 elsewhere).
+    sigma: Vec<f64>,
+    /// Row roles of this factorization.
+    role: Vec<RowRole>,
+    /// Coupling rows (Schur complement), their D, and K⁻¹Cᵀ (one n-vector per row).
+    coupling: Vec<usize>,
+    schur: Option<faer::linalg::solvers::Llt<f64>>,
+    /// Whether each x_0 component is fixed (and by which row).
+    fixed0: Vec<Option<usize>>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowRole {
+    Dynamics,
+    Fix0,
+    Local,
+    Coupling,
+    Free,
+}
+
+impl StagedKkt {
+    pub(crate) fn new(qp: &QpProblem, stages: &StageStructure) -> Result<Self, QpError> {
+        let (n, m) = (qp.num_vars(), qp.num_constraints());
+        let roles = stages.column_roles(n)?;
+        let (horizon, nx, nu) = (stages.horizon(), stages.nx(), stages.nu());
+        // Transposed pattern of A.
+        let a = qp.a();
+        let mut row_entries: Vec<RowEntries> = vec![Vec::new(); m];
+        for j in 0..n {
+            for k in a.colptr[j]..a.colptr[j + 1] {
+                row_entries[a.rowval[k]].push((k, j));
+            }
+        }
+        let mut dyn_of_row = vec![None; m];
+        let mut dyn_index = vec![0; horizon * nx];
+        for t in 0..horizon {
+            for k in 0..nx {
+                dyn_of_row[stages.dynamics_row(t, k)] = Some((t, k));
+                dyn_index[t * nx + k] = stages.dynamics_row(t, k);
+            }
+        }
+        // Channels: union-find over stage-local indices (states 0..nx, inputs nx..nx+nu).
+        let mut uf: Vec<usize> = (0..nx + nu).collect();
+        fn find(uf: &mut [usize], mut i: usize) -> usize {
+            while uf[i] != i {
+                uf[i] = uf[uf[i]];
+                i = uf[i];
+            }
+            i
+        }
+        let local = |v: StageVar| match v {
+            StageVar::State { index, .. } => index,
+            StageVar::Input { index, .. } => nx + index,
+        };
+        let union = |uf: &mut Vec<usize>, a: usize, b: usize| {
+            let (ra, rb) = (find(uf, a), find(uf, b));
+            if ra != rb {
+                uf[ra.max(rb)] = ra.min(rb);
+            }
+        };
+        for (row, entries) in row_entries.iter().enumerate() {
+            if dyn_of_row[row].is_some() {
+                for w in entries.windows(2) {
+                    union(&mut uf, local(roles[w[0].1]), local(roles[w[1].1]));
+                }
+            }
+        }
+        let p = qp.p();
+        for (r, c, _) in p.iter() {
+            union(&mut uf, local(roles[r]), local(roles[c]));
+        }
+        let mut channel_of_root = vec![usize::MAX; nx + nu];
+        let mut channels: Vec<Channel> = Vec::new();
+        let mut state_channel = vec![(0, 0); nx];
+        let mut input_channel = vec![(0, 0); nu];
+        for i in 0..nx + nu {
+            let r = find(&mut uf, i);
+            if channel_of_root[r] == usize::MAX {
+                channel_of_root[r] = channels.len();
+                channels.push(Channel {
+                    states: Vec::new(),
+                    inputs: Vec::new(),
+                    a: Vec::new(),
+                    b: Vec::new(),
+                    h: Vec::new(),
+                    p: Vec::new(),
+                    luu: Vec::new(),
+                    k: Vec::new(),
+                    qxu: Vec::new(),
+                    pa: Vec::new(),
+                    pb: Vec::new(),
+                    free0: Vec::new(),
+                    l0: Vec::new(),
+                    pv: Vec::new(),
+                    kv: Vec::new(),
+                    cols_x: Vec::new(),
+                    cols_u: Vec::new(),
+                    xv: Vec::new(),
+                    t1: Vec::new(),
+                    t2: Vec::new(),
+                    t3: Vec::new(),
+                });
+            }
+            let c = channel_of_root[r];
+            if i < nx {
+                state_channel[i] = (c, channels[c].states.len());
+                channels[c].states.push(i);
+            } else {
+                input_channel[i - nx] = (c, channels[c].inputs.len());
+                channels[c].inputs.push(i - nx);
+            }
+        }
+        for ch in &mut channels {
+            let (s, r) = (ch.states.len(), ch.inputs.len());
+            ch.xv = vec![0.0; (horizon + 1) * s];
+            ch.t1 = vec![0.0; s.max(r)];
+            ch.t2 = vec![0.0; s.max(r)];
+            ch.t3 = vec![0.0; s.max(r)];
+            ch.a = vec![vec![0.0; s * s]; horizon];
+            ch.b = vec![vec![0.0; s * r]; horizon];
+            ch.h = (0..=horizon)
+                .map(|t| {
+                    let w = if t < horizon { s + r } else { s };
+                    vec![0.0; w * w]
+                })
+                .collect();
+            ch.p = vec![vec![0.0; s * s]; horizon + 1];
+            ch.luu = vec![vec![0.0; r * r]; horizon];
+            ch.k = vec![vec![0.0; r * s]; horizon];
+            ch.qxu = vec![vec![0.0; s * r]; horizon];
+            ch.pa = vec![vec![0.0; s * s]; horizon];
+            ch.pb = vec![vec![0.0; s * r]; horizon];
+            ch.pv = vec![0.0; (horizon + 1) * s];
+            ch.kv = vec![0.0; horizon * r];
+            ch.cols_x = (0..=horizon)
+                .flat_map(|t| ch.states.iter().map(move |&k| stages.state_col(t, k)))
+                .collect();
+            ch.cols_u = (0..horizon)
+                .flat_map(|t| ch.inputs.iter().map(move |&j| stages.input_col(t, j)))
+                .collect();
+        }
+        // Where each variable sits: (stage, channel, block position).
+        let place = |v: StageVar| -> (usize, usize, usize) {
+            match v {
+                StageVar::State { stage, index } => {
+                    let (c, pos) = state_channel[index];
+                    (stage, c, pos)
+                }
+                StageVar::Input { stage, index } => {
+                    let (c, pos) = input_channel[index];
+                    (stage, c, channels[c].states.len() + pos)
+                }
+            }
+        };
+        let dyn_roles: Vec<Vec<DynEntry>> = row_entries
+            .iter()
+            .enumerate()
+            .map(|(row, entries)| match dyn_of_row[row] {
+                None => Vec::new(),
+                Some((t, k)) => entries
+                    .iter()
+                    .map(|&(_, col)| match roles[col] {
+                        StageVar::State { stage, index } if stage == t + 1 && index == k => {
+                            DynEntry::Own
+                        }
+                        StageVar::State { index, .. } => DynEntry::State(state_channel[index].1),
+                        StageVar::Input { index, .. } => DynEntry::Input(input_channel[index].1),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let local_of_row = row_entries
+            .iter()
+            .enumerate()
+            .map(|(row, entries)| {
+                if dyn_of_row[row].is_some() || entries.is_empty() {
+                    return None;
+                }
+                let (t0, c0, _) = place(roles[entries[0].1]);
+                entries
+                    .iter()
+                    .all(|&(_, col)| {
+                        let (t, c, _) = place(roles[col]);
+                        t == t0 && c == c0
+                    })
+                    .then_some((t0, c0))
+            })
+            .collect();
+        let mut p_entries = Vec::with_capacity(p.nnz());
+        for j in 0..n {
+            for k in p.colptr[j]..p.colptr[j + 1] {
+                let (t, c, pi) = place(roles[p.rowval[k]]);
+                let (_, _, pj) = place(roles[j]);
+                p_entries.push((k, t, c, pi, pj));
+            }
+        }
+        Ok(Self {
+            n,
+            horizon,
+            nx,
+            roles,
+            state_channel,
+            input_channel,
+            channels,
+            row_entries,
+            state_cols: (0..=horizon)
+                .flat_map(|t| (0..nx).map(move |k| (t, k)))
+                .map(|(t, k)| stages.state_col(t, k))
+                .collect(),
+            own: vec![1.0; horizon * nx],
+            dyn_of_row,
+            dyn_index,
+            dyn_roles,
+            local_of_row,
+            p_entries,
+            sigma: vec![0.0; m],
+            role: vec![RowRole::Free; m],
+            coupling: Vec::new(),
+            schur: None,
+            fixed0: vec![None; nx],
+        })
+    }
+
+    /// Block position of a variable: (stage, channel, position in the stage block).
+    fn place(&self, col: usize) -> (usize, usize, usize) {
+        match self.roles[col] {
+            StageVar::State { stage, index } => {
+                let (c, pos) = self.state_channel[index];
+                (stage, c, pos)
+            }
+            StageVar::Input { stage, index } => {
+                let (c, pos) = self.input_channel[index];
+                (stage, c, self.channels[c].states.len() + pos)
+            }
+        }
+    }
+
+    /// Factors the Newton matrix for row weights `d` (0: equality, large: free).
+    pub(crate) fn factor(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
+        let (l, u) = (qp.l(), qp.u());
+        let m = d.len();
+        let av = &qp.a().nzval;
+        self.fixed0.iter_mut().for_each(|f| *f = None);
+        self.coupling.clear();
+        for row in 0..m {
+            let is_eq = l[row] == u[row];
+            let free = !l[row].is_finite() && !u[row].is_finite();
+            self.sigma[row] = 0.0;
+            self.role[row] = if let Some((t, k)) = self.dyn_of_row[row] {
+                if !is_eq {
+                    return Err(format!(
+                        "row {row} (the dynamics of x_{}[{k}]) is not an equality",
+                        t + 1
+                    ));
+                }
+                RowRole::Dynamics
+            } else if free {
+                RowRole::Free
+            } else if let Some((t, _)) = self.local_of_row[row] {
+                let entries = &self.row_entries[row];
+                if is_eq {
+                    match (t, entries.as_slice()) {
+                        (0, [(_, col)]) => match self.roles[*col] {
+                            StageVar::State { index, .. } if self.fixed0[index].is_none() => {
+                                self.fixed0[index] = Some(row);
+                                RowRole::Fix0
+                            }
+                            _ => RowRole::Coupling,
+                        },
+                        _ => RowRole::Coupling,
+                    }
+                } else {
+                    self.sigma[row] = 1.0 / d[row];
+                    RowRole::Local
+                }
+            } else {
+                RowRole::Coupling
+            };
+            if self.role[row] == RowRole::Coupling {
+                self.coupling.push(row);
+            }
+        }
+        // A fixing row with a zero coefficient cannot fix anything.
+        for k in 0..self.nx {
+            if let Some(row) = self.fixed0[k] {
+                if av[self.row_entries[row][0].0] == 0.0 {
+                    self.fixed0[k] = None;
+                    self.role[row] = RowRole::Coupling;
+                    self.coupling.push(row);
+                }
+            }
+        }
+
+        // Dynamics matrices.
+        for ch in &mut self.channels {
+            for t in 0..self.horizon {
+                ch.a[t].iter_mut().for_each(|v| *v = 0.0);
+                ch.b[t].iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        for t in 0..self.horizon {
+            for k in 0..self.nx {
+                let row = self.dynamics_row_of(t, k);
+                let own = self.own_coefficient(row, av)?;
+                self.own[t * self.nx + k] = own;
+                let (c, kk) = self.state_channel[k];
+                let ch = &mut self.channels[c];
+                let (s, r) = (ch.states.len(), ch.inputs.len());
+                for (e, &(nz, _)) in self.row_entries[row].iter().enumerate() {
+                    match self.dyn_roles[row][e] {
+                        DynEntry::Own => {}
+                        DynEntry::State(j) => ch.a[t][kk * s + j] -= av[nz] / own,
+                        DynEntry::Input(j) => ch.b[t][kk * r + j] -= av[nz] / own,
+                    }
+                }
+            }
+        }
+        // Stage Hessians: P, local rows, regularization.
+        for ch in &mut self.channels {
+            for h in &mut ch.h {
+                h.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        for &(nz, t, c, i, j) in &self.p_entries {
+            let ch = &mut self.channels[c];
+            let w = ch.block_width(t, self.horizon);
+            let v = qp.p().nzval[nz];
+            ch.h[t][i * w + j] += v;
+            if i != j {
+                ch.h[t][j * w + i] += v;
+            }
+        }
+        for row in 0..m {
+            if self.role[row] != RowRole::Local {
+                continue;
+            }
+            let (t, c) = self.local_of_row[row].expect("local row");
+            let sig = self.sigma[row];
+            let entries = &self.row_entries[row];
+            let w = self.channels[c].block_width(t, self.horizon);
+            for &(nz1, col1) in entries {
+                let (_, _, p1) = self.place(col1);
+                for &(nz2, col2) in entries {
+                    let (_, _, p2) = self.place(col2);
+                    self.channels[c].h[t][p1 * w + p2] += sig * av[nz1] * av[nz2];
+                }
+            }
+        }
+        let horizon = self.horizon;
+        let fixed0: Vec<bool> = self.fixed0.iter().map(|f| f.is_some()).collect();
+        for ch in &mut self.channels {
+            for t in 0..=horizon {
+                let w = ch.block_width(t, horizon);
+                for i in 0..w {
+                    ch.h[t][i * w + i] += DELTA;
+                }
+            }
+            ch.factor(horizon, &fixed0)?;
+        }
+
+        // Schur complement over the coupling rows.
+        let mc = self.coupling.len();
+        self.schur = None;
+        if mc > 0 {
+            // S = C K⁻¹ Cᵀ + D_C in square-root form: for a homogeneous right-hand side g the
+            // backward pass gives w_t = L_t⁻¹ q_u,t (Q_uu = L Lᵀ) with gᵀK⁻¹g = Σ‖w_t‖², so by
+            // linearity S = WᵀW with one column of W per coupling row (backward passes only,
+            // each from the row's last stage).
+            let dim_w: usize = self.channels.iter().map(|c| c.w_len(self.horizon)).sum();
+            let mut w = Mat::<f64>::zeros(dim_w, mc);
+            let mut g = vec![0.0; self.n];
+            let mut lasts: Vec<Option<usize>> = vec![None; self.channels.len()];
+            for (a_i, &row) in self.coupling.iter().enumerate() {
+                for &(nz, col) in &self.row_entries[row] {
+                    g[col] += av[nz];
+                }
+                // The last stage the row touches in each channel (the backward pass starts
+                // there; untouched channels contribute nothing).
+                lasts.iter_mut().for_each(|l| *l = None);
+                for &(_, col) in &self.row_entries[row] {
+                    let (t, c, _) = self.place(col);
+                    lasts[c] = Some(lasts[c].map_or(t, |l: usize| l.max(t)));
+                }
+                let mut offset = 0;
+                let col = w
+                    .col_mut(a_i)
+                    .try_as_col_major_mut()
+                    .expect("contiguous column")
+                    .as_slice_mut();
+                for (ch, last) in self.channels.iter_mut().zip(&lasts) {
+                    let len = ch.w_len(self.horizon);
+                    if let Some(last) = *last {
+                        ch.sqrt_column(self.horizon, &g, last, &mut col[offset..offset + len]);
+                    }
+                    offset += len;
+                }
+                for &(_, col) in &self.row_entries[row] {
+                    g[col] = 0.0;
+                }
+            }
+            let mut s = w.transpose() * &w;
+            for (a_i, &row) in self.coupling.iter().enumerate() {
+                s[(a_i, a_i)] += d[row] + DELTA;
+            }
+            let llt = s.llt(Side::Lower).map_err(|e| {
+                format!(
+                    "the Schur complement of the coupling rows is not positive definite ({e:?})"
+                )
+            })?;
+            self.schur = Some(llt);
+        }
+        Ok(())
+    }
+
+    fn dynamics_row_of(&self, t: usize, k: usize) -> usize {
+        self.dyn_index[t * self.nx + k]
+    }
+
+    fn own_coefficient(&self, row: usize, av: &[f64]) -> Result<f64, String> {
+        for (e, &(nz, _)) in self.row_entries[row].iter().enumerate() {
+            if let DynEntry::Own = self.dyn_roles[row][e] {
+                let v = av[nz];
+                if v == 0.0 {
+                    break;
+                }
+                return Ok(v);
+            }
+        }
+        let (t, k) = self.dyn_of_row[row].expect("dynamics row");
+        Err(format!(
+            "row {row} (the dynamics of x_{}[{k}]) has a zero coefficient on x_{}[{k}]",
+            t + 1,
+            t + 1
+        ))
+    }
+}
+
+impl StagedKkt {
+    /// `out = K⁻¹ (g, c, x0)`: the minimizer of `½zᵀHz − gᵀz` subject to the dynamics with
+    /// offsets `c` (per dynamics row, `t * nx + k`; zero if `None`) and the fixed initial states
+    /// at `x0` (per state; zero if `None`). Channels with no data are zero without work, and a
+    /// homogeneous solve starts its backward pass at the last stage with data.
+    fn apply_k_inverse(
+        &mut self,
+        g: &[f64],
+        c: Option<&[f64]>,
+        x0: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        let (horizon, nx) = (self.horizon, self.nx);
+        for ch in &mut self.channels {
+            ch.solve(horizon, nx, g, c, x0, out);
+        }
+    }
+
+    /// Solves the factored system for `(b1, b2)` into `dz`, `dy`.
+    pub(crate) fn solve(
+        &mut self,
+        qp: &QpProblem,
+        b1: &[f64],
+        b2: &[f64],
+        dz: &mut [f64],
+        dy: &mut [f64],
+    ) {
+        let av = &qp.a().nzval;
+        let m = b2.len();
+        let mut g = b1.to_vec();
+        for row in 0..m {
+            if self.role[row] == RowRole::Local {
+                let w = self.sigma[row] * b2[row];
+                for &(nz, col) in &self.row_entries[row] {
+                    g[col] += av[nz] * w;
+                }
+            }
+        }
+        let mut c = vec![0.0; self.horizon * self.nx];
+        for t in 0..self.horizon {
+            for k in 0..self.nx {
+                let row = self.dyn_index[t * self.nx + k];
+                let own = self.own[t * self.nx + k];
+                c[t * self.nx + k] = b2[row] / own;
+            }
+        }
+        let mut x0 = vec![0.0; self.nx];
+        for k in 0..self.nx {
+            if let Some(row) = self.fixed0[k] {
+                let (nz, _) = self.row_entries[row][0];
+                x0[k] = b2[row] / av[nz];
+            }
+        }
+        self.apply_k_inverse(&g, Some(&c), Some(&x0), dz);
+        for v in dy.iter_mut() {
+            *v = 0.0;
+        }
+        if let Some(schur) = &self.schur {
+            let mc = self.coupling.len();
+            let mut rc = Mat::<f64>::zeros(mc, 1);
+            for (a_i, &row) in self.coupling.iter().enumerate() {
+                let mut acc = -b2[row];
+                for &(nz, col) in &self.row_entries[row] {
+                    acc += av[nz] * dz[col];
+                }
+                rc[(a_i, 0)] = acc;
+            }
+            let sol = schur.solve(&rc);
+            // dz = K⁻¹(g − Cᵀ dy_C, c, x0)
+            for (a_i, &row) in self.coupling.iter().enumerate() {
+                let w = sol[(a_i, 0)];
+                dy[row] = w;
+                for &(nz, col) in &self.row_entries[row] {
+                    g[col] -= av[nz] * w;
+                }
+            }
+            self.apply_k_inverse(&g, Some(&c), Some(&x0), dz);
+        }
+        for row in 0..m {
+            if self.role[row] == RowRole::Local {
+                let mut acc = -b2[row];
+                for &(nz, col) in &self.row_entries[row] {
+                    acc += av[nz] * dz[col];
+                }
+                dy[row] = self.sigma[row] * acc;
+            }
+        }
+        // Multipliers of the eliminated equalities from stationarity: ρ = b₁ − P dz − Σ a dy.
+        let mut rho = vec![0.0; self.n];
+        super::mul_sym(qp.p(), dz, &mut rho);
+        for (r, b) in rho.iter_mut().zip(b1) {
+            *r = b - *r;
+        }
+        for row in 0..m {
+            if matches!(self.role[row], RowRole::Local | RowRole::Coupling) {
+                let w = dy[row];
+                for &(nz, col) in &self.row_entries[row] {
+                    rho[col] -= av[nz] * w;
+                }
+            }
+        }
+        for t in (0..self.horizon).rev() {
+            for k in 0..self.nx {
+                let row = self.dyn_index[t * self.nx + k];
+                let own_col = self.state_cols[(t + 1) * self.nx + k];
+                let own = self.own[t * self.nx + k];
+                let w = rho[own_col] / own;
+                dy[row] = w;
+                for (e, &(nz, col)) in self.row_entries[row].iter().enumerate() {
+                    if !matches!(self.dyn_roles[row][e], DynEntry::Own) {
+                        rho[col] -= av[nz] * w;
+                    }
+                }
+            }
+        }
+        for k in 0..self.nx {
+            if let Some(row) = self.fixed0[k] {
+                let (nz, col) = self.row_entries[row][0];
+                dy[row] = rho[col] / av[nz];
+            }
+        }
+    }
+}
+
+impl Channel {
+    /// Length of this channel's part of a square-root column: r per stage, plus the free
+    /// initial states.
+    fn w_len(&self, horizon: usize) -> usize {
+        horizon * self.inputs.len() + self.free0.len()
+    }
+
+    /// This channel's part of the square-root column of a homogeneous right-hand side g
+    /// (no offsets, initial states at zero) that is zero after knot `last`: `w_t = L_t⁻¹ q_u,t`
+    /// for every stage, then `L_0⁻¹ p_0` on the free initial states (`out` starts zeroed).
+    fn sqrt_column(&mut self, horizon: usize, g: &[f64], last: usize, out: &mut [f64]) {
+        match (self.states.len(), self.inputs.len()) {
+            (3, 1) => self.sqrt_column_sized(3, 1, horizon, g, last, out),
+            (0, 1) => self.sqrt_column_sized(0, 1, horizon, g, last, out),
+            (s, r) => self.sqrt_column_sized(s, r, horizon, g, last, out),
+        }
+    }
+
+    /// [`Channel::sqrt_column`] for block sizes `s`, `r` (inlined at constant sizes so the
+    /// small loops unroll: one joint of the planner is 3 states and 1 input).
+    #[inline(always)]
+    fn sqrt_column_sized(
+        &mut self,
+        s: usize,
+        r: usize,
+        horizon: usize,
+        g: &[f64],
+        last: usize,
+        out: &mut [f64],
+    ) {
+        let (p, pn, qu) = (&mut self.t1, &mut self.t2, &mut self.t3);
+        p.fill(0.0);
+        if last == horizon {
+            for i in 0..s {
+                p[i] = -g[self.cols_x[horizon * s + i]];
+            }
+        }
+        for t in (0..(last + 1).min(horizon)).rev() {
+            let (a, b, qxu, l) = (&self.a[t], &self.b[t], &self.qxu[t], &self.luu[t]);
+            for j in 0..r {
+                let mut acc = -g[self.cols_u[t * r + j]];
+                for i in 0..s {
+                    acc += b[i * r + j] * p[i];
+                }
+                qu[j] = acc;
+            }
+            // w = L⁻¹ q_u (forward substitution), k = −L⁻ᵀ w
+            for i in 0..r {
+                let mut v = qu[i];
+                for k in 0..i {
+                    v -= l[i * r + k] * qu[k];
+                }
+                qu[i] = v / l[i * r + i];
+            }
+            out[t * r..(t + 1) * r].copy_from_slice(&qu[..r]);
+            for i in (0..r).rev() {
+                let mut v = qu[i];
+                for k in i + 1..r {
+                    v -= l[k * r + i] * qu[k];
+                }
+                qu[i] = v / l[i * r + i];
+            }
+            for i in 0..s {
+                let mut acc = -g[self.cols_x[t * s + i]];
+                for k in 0..s {
+                    acc += a[k * s + i] * p[k];
+                }
+                for j in 0..r {
+                    acc -= qxu[i * r + j] * qu[j];
+                }
+                pn[i] = acc;
+            }
+            std::mem::swap(p, pn);
+        }
+        let p = &self.t1;
+        let nf = self.free0.len();
+        if nf > 0 {
+            let base = horizon * r;
+            for (fi, &i) in self.free0.iter().enumerate() {
+                let mut v = p[i];
+                for fk in 0..fi {
+                    v -= self.l0[fi * nf + fk] * out[base + fk];
+                }
+                out[base + fi] = v / self.l0[fi * nf + fi];
+            }
+        }
+    }
+
+    /// This channel's part of [`StagedKkt::apply_k_inverse`].
+    fn solve(
+        &mut self,
+        horizon: usize,
+        nx: usize,
+        g: &[f64],
+        c: Option<&[f64]>,
+        x0: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        match (self.states.len(), self.inputs.len()) {
+            (3, 1) => self.solve_sized(3, 1, horizon, nx, g, c, x0, out),
+            (0, 1) => self.solve_sized(0, 1, horizon, nx, g, c, x0, out),
+            (s, r) => self.solve_sized(s, r, horizon, nx, g, c, x0, out),
+        }
+    }
+
+    /// [`Channel::solve`] for block sizes `s`, `r` (see [`Channel::sqrt_column_sized`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn solve_sized(
+        &mut self,
+        s: usize,
+        r: usize,
+        horizon: usize,
+        nx: usize,
+        g: &[f64],
+        c: Option<&[f64]>,
+        x0: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        // The last knot with data (linear terms; offsets and initial values count everywhere).
+        let last = if c.is_some() || x0.is_some() {
+            Some(horizon)
+        } else {
+            (0..=horizon).rev().find(|&t| {
+                self.cols_x[t * s..(t + 1) * s]
+                    .iter()
+                    .any(|&col| g[col] != 0.0)
+                    || (t < horizon
+                        && self.cols_u[t * r..(t + 1) * r]
+                            .iter()
+                            .any(|&col| g[col] != 0.0))
+            })
+        };
+        let Some(last) = last else {
+            for &col in self.cols_x.iter().chain(&self.cols_u) {
+                out[col] = 0.0;
+            }
+            return;
+        };
+        let (pc, qu, cc) = (&mut self.t1, &mut self.t2, &mut self.t3);
+        // Backward pass: p_t for t ≤ last (p_t = 0 and k_t = 0 above it).
+        let pv = &mut self.pv;
+        pv[..(horizon + 1) * s].fill(0.0);
+        self.kv.fill(0.0);
+        if last == horizon {
+            for i in 0..s {
+                pv[horizon * s + i] = -g[self.cols_x[horizon * s + i]];
+            }
+        }
+        for t in (0..(last + 1).min(horizon)).rev() {
+            // pc = P_{t+1} c_t + p_{t+1}
+            if let Some(c) = c {
+                for i in 0..s {
+                    cc[i] = c[t * nx + self.states[i]];
+                }
+            }
+            let p1 = &self.p[t + 1];
+            let (pnext, pcur) = {
+                let (lo, hi) = pv.split_at_mut((t + 1) * s);
+                (&hi[..s], &mut lo[t * s..])
+            };
+            for i in 0..s {
+                let row = &p1[i * s..(i + 1) * s];
+                let mut acc = pnext[i];
+                if c.is_some() {
+                    for (pij, cj) in row.iter().zip(&cc[..s]) {
+                        acc += pij * cj;
+                    }
+                }
+                pc[i] = acc;
+            }
+            // q_u = h_u + Bᵀ pc, k_t = −Q_uu⁻¹ q_u
+            let b = &self.b[t];
+            for j in 0..r {
+                let mut acc = -g[self.cols_u[t * r + j]];
+                for i in 0..s {
+                    acc += b[i * r + j] * pc[i];
+                }
+                qu[j] = -acc;
+            }
+            chol_solve(&self.luu[t], r, &mut qu[..r]);
+            self.kv[t * r..(t + 1) * r].copy_from_slice(&qu[..r]);
+            // p_t = h_x + Aᵀ pc + Q_xu k_t
+            let (a, qxu) = (&self.a[t], &self.qxu[t]);
+            for (i, pi) in pcur[..s].iter_mut().enumerate() {
+                let mut acc = -g[self.cols_x[t * s + i]];
+                for k in 0..s {
+                    acc += a[k * s + i] * pc[k];
+                }
+                for j in 0..r {
+                    acc += qxu[i * r + j] * qu[j];
+                }
+                *pi = acc;
+            }
+        }
+        // Forward: x_0 (fixed values; the free part from the value function), then roll out.
+        let xv = &mut self.xv;
+        let us = &mut self.t1;
+        for i in 0..s {
+            xv[i] = x0.map_or(0.0, |x0| x0[self.states[i]]);
+        }
+        if !self.free0.is_empty() {
+            let nf = self.free0.len();
+            let mut rhs = vec![0.0; nf];
+            for (fi, &i) in self.free0.iter().enumerate() {
+                let mut acc = -pv[i];
+                for j in 0..s {
+                    if !self.free0.contains(&j) {
+                        acc -= self.p[0][i * s + j] * xv[j];
+                    }
+                }
+                rhs[fi] = acc;
+            }
+            chol_solve(&self.l0, nf, &mut rhs);
+            for (fi, &i) in self.free0.iter().enumerate() {
+                xv[i] = rhs[fi];
+            }
+        }
+        for t in 0..horizon {
+            let (k, kv) = (&self.k[t], &self.kv[t * r..(t + 1) * r]);
+            let (cur, rest) = xv.split_at_mut((t + 1) * s);
+            let (xs, next) = (&cur[t * s..], &mut rest[..s]);
+            for j in 0..r {
+                let mut acc = kv[j];
+                for (kji, xi) in k[j * s..(j + 1) * s].iter().zip(xs) {
+                    acc += kji * xi;
+                }
+                us[j] = acc;
+            }
+            let (a, b) = (&self.a[t], &self.b[t]);
+            for i in 0..s {
+                let mut acc = c.map_or(0.0, |c| c[t * nx + self.states[i]]);
+                for (aij, xj) in a[i * s..(i + 1) * s].iter().zip(xs) {
+                    acc += aij * xj;
+                }
+                for (bij, uj) in b[i * r..(i + 1) * r].iter().zip(&us[..r]) {
+                    acc += bij * uj;
+                }
+                next[i] = acc;
+            }
+            for j in 0..r {
+                out[self.cols_u[t * r + j]] = us[j];
+            }
+        }
+        for (&col, &x) in self.cols_x.iter().zip(xv.iter()) {
+            out[col] = x;
+        }
+    }
+
+    /// Width of the stage block at knot t (states and inputs; states only at the last knot).
+    fn block_width(&self, t: usize, horizon: usize) -> usize {
+        if t < horizon {
+            self.states.len() + self.inputs.len()
+        } else {
+            self.states.len()
+        }
+    }
+
+    /// The backward Riccati factorization of this channel (H, A, B filled in).
+    /// `fixed0[k]`: whether the global state k is fixed at the first knot.
+    fn factor(&mut self, horizon: usize, fixed0: &[bool]) -> Result<(), String> {
+        match (self.states.len(), self.inputs.len()) {
+            (3, 1) => self.factor_sized(3, 1, horizon, fixed0),
+            (0, 1) => self.factor_sized(0, 1, horizon, fixed0),
+            (s, r) => self.factor_sized(s, r, horizon, fixed0),
+        }
+    }
+
+    /// [`Channel::factor`] for block sizes `s`, `r` (see [`Channel::sqrt_column_sized`]).
+    #[inline(always)]
+    fn factor_sized(
+        &mut self,
+        s: usize,
+        r: usize,
+        horizon: usize,
+        fixed0: &[bool],
+    ) -> Result<(), String> {
+        let w = s + r;
+        // P_N = H_N.
+        self.p[horizon].copy_from_slice(&self.h[horizon]);
+        let mut quu = vec![0.0; r * r];
+        for t in (0..horizon).rev() {
+            let (a, b, h) = (&self.a[t], &self.b[t], &self.h[t]);
+            let p1 = &self.p[t + 1];
+            let (pa, pb) = (&mut self.pa[t], &mut self.pb[t]);
+            // PA = P A, PB = P B
+            for i in 0..s {
+                for j in 0..s {
+                    let mut acc = 0.0;
+                    for k in 0..s {
+                        acc += p1[i * s + k] * a[k * s + j];
+                    }
+                    pa[i * s + j] = acc;
+                }
+                for j in 0..r {
+                    let mut acc = 0.0;
+                    for k in 0..s {
+                        acc += p1[i * s + k] * b[k * r + j];
+                    }
+                    pb[i * r + j] = acc;
+                }
+            }
+            // Q_uu = H_uu + Bᵀ P B, Q_xu = H_xu + Aᵀ P B, Q_xx = H_xx + Aᵀ P A
+            for i in 0..r {
+                for j in 0..r {
+                    let mut acc = h[(s + i) * w + s + j];
+                    for k in 0..s {
+                        acc += b[k * r + i] * pb[k * r + j];
+                    }
+                    quu[i * r + j] = acc;
+                }
+            }
+            let qxu = &mut self.qxu[t];
+            for i in 0..s {
+                for j in 0..r {
+                    let mut acc = h[i * w + s + j];
+                    for k in 0..s {
+                        acc += a[k * s + i] * pb[k * r + j];
+                    }
+                    qxu[i * r + j] = acc;
+                }
+            }
+            let luu = &mut self.luu[t];
+            luu.copy_from_slice(&quu);
+            if !chol_in_place(luu, r) {
+                return Err(format!("Q_uu of stage {t} is not positive definite"));
+            }
+            // K = −Q_uu⁻¹ Q_ux (r×s), column by column.
+            let k = &mut self.k[t];
+            let mut col = vec![0.0; r];
+            for i in 0..s {
+                for j in 0..r {
+                    col[j] = -qxu[i * r + j];
+                }
+                chol_solve(luu, r, &mut col);
+                for j in 0..r {
+                    k[j * s + i] = col[j];
+                }
+            }
+            // P_t = Q_xx + Q_xu K (symmetrized).
+            let mut pt = vec![0.0; s * s];
+            for i in 0..s {
+                for j in 0..s {
+                    let mut acc = h[i * w + j];
+                    for kk in 0..s {
+                        acc += a[kk * s + i] * pa[kk * s + j];
+                    }
+                    for kk in 0..r {
+                        acc += qxu[i * r + kk] * k[kk * s + j];
+                    }
+                    pt[i * s + j] = acc;
+                }
+            }
+            for i in 0..s {
+                for j in 0..i {
+                    let v = 0.5 * (pt[i * s + j] + pt[j * s + i]);
+                    pt[i * s + j] = v;
+                    pt[j * s + i] = v;
+                }
+            }
+            self.p[t] = pt;
+        }
+        // The free initial states.
+        self.free0 = (0..s).filter(|&i| !fixed0[self.states[i]]).collect();
+        let nf = self.free0.len();
+        self.l0 = vec![0.0; nf * nf];
+        for (fi, &i) in self.free0.iter().enumerate() {
+            for (fj, &j) in self.free0.iter().enumerate() {
+                self.l0[fi * nf + fj] = self.p[0][i * s + j];
+            }
+        }
+        if nf > 0 && !chol_in_place(&mut self.l0, nf) {
+            return Err(
+                "the value function of the free initial states is not positive definite".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// In-place Cholesky `M = L Lᵀ` of a small row-major matrix (lower triangle written); `false`
+/// if M is not positive definite.
+#[inline(always)]
+fn chol_in_place(m: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = m[j * n + j];
+        for k in 0..j {
+            d -= m[j * n + k] * m[j * n + k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        m[j * n + j] = d;
+        for i in j + 1..n {
+            let mut v = m[i * n + j];
+            for k in 0..j {
+                v -= m[i * n + k] * m[j * n + k];
+            }
+            m[i * n + j] = v / d;
+        }
+    }
+    true
+}
+
+/// Solves `L Lᵀ x = b` in place with the factor of [`chol_in_place`].
+#[inline(always)]
+fn chol_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[i * n + k] * b[k];
+        }
+        b[i] = v / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= l[k * n + i] * b[k];
+        }
+        b[i] = v / l[i * n + i];
+    }
+}
