@@ -132,6 +132,22 @@ fn solve_each(c: &mut Criterion) {
     g.bench_function("clarabel", |b| {
         b.iter(|| black_box(clarabel.solve().unwrap()))
     });
+    #[cfg(feature = "clarabel-faer")]
+    {
+        let mut faer_ldl = ClarabelBackend::new(bomp_solvers::ClarabelSettings {
+            ldl: bomp_solvers::ClarabelLdl::Faer,
+            ..planner_clarabel_settings()
+        });
+        faer_ldl.setup(&qp).unwrap();
+        let out = faer_ldl.solve().unwrap();
+        eprintln!(
+            "clarabel (faer LDLᵀ): {:?} in {} iterations",
+            out.status, out.iterations
+        );
+        g.bench_function("clarabel, faer LDLᵀ", |b| {
+            b.iter(|| black_box(faer_ldl.solve().unwrap()))
+        });
+    }
     let mut riccati = RiccatiBackend::new(planner_riccati_settings());
     riccati.setup(&qp).unwrap();
     let out = riccati.solve().unwrap();

@@ -659,7 +659,7 @@ struct Planner {
 
 #[pymethods]
 impl Planner {
-    /// `backend`: `"clarabel"` | `"osqp"`; `mode`: `"first-feasible"` (the paper's BOMP) |
+    /// `backend`: `"clarabel"` | `"riccati"` | `"osqp"`; `mode`: `"first-feasible"` (the paper's BOMP) |
     /// `"optimal"`; `warm_start`: `"learned"` (the shipped model) | `"learned-nh"` |
     /// `"linear"` | `"ruckig"`; `model`: a model file for the learned starts; `box_model`:
     /// `"cuboid"` | `"capsules"`; `jacobians`: `"analytic"` | `"finite-difference"`.

@@ -58,6 +58,20 @@ pub struct ClarabelSettings {
     /// Print Clarabel's iteration log to stdout (default: false; **departure**: Clarabel's default
     /// is true).
     pub verbose: bool,
+    /// The sparse LDLᵀ of Clarabel's KKT systems (default: its own QDLDL; faer's needs the
+    /// `clarabel-faer` cargo feature, see `docs/results/riccati/README.md` for the comparison).
+    pub ldl: ClarabelLdl,
+}
+
+/// The KKT factorization Clarabel uses ([`ClarabelSettings::ldl`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClarabelLdl {
+    /// Clarabel's built-in QDLDL.
+    #[default]
+    Qdldl,
+    /// faer's supernodal LDLᵀ (Clarabel's `faer-sparse` feature, here `clarabel-faer`).
+    Faer,
 }
 
 impl Default for ClarabelSettings {
@@ -78,6 +92,7 @@ impl Default for ClarabelSettings {
             iterative_refinement_abstol: 1e-12,
             iterative_refinement_max_iter: 10,
             verbose: false,
+            ldl: ClarabelLdl::Qdldl,
         }
     }
 }
@@ -117,6 +132,12 @@ impl ClarabelSettings {
                 });
             }
         }
+        if self.ldl == ClarabelLdl::Faer && !cfg!(feature = "clarabel-faer") {
+            return Err(QpError::InvalidSettings {
+                field: "ldl",
+                reason: "faer's LDLᵀ needs the `clarabel-faer` cargo feature".into(),
+            });
+        }
         let r = self.static_regularization_constant;
         if !(r.is_finite() && r >= 0.0) {
             return Err(QpError::InvalidSettings {
@@ -147,7 +168,11 @@ impl ClarabelSettings {
             iterative_refinement_max_iter: self.iterative_refinement_max_iter,
             presolve_enable: false,
             input_sparse_dropzeros: false,
-            direct_solve_method: "qdldl".to_string(),
+            direct_solve_method: match self.ldl {
+                ClarabelLdl::Qdldl => "qdldl",
+                ClarabelLdl::Faer => "faer",
+            }
+            .to_string(),
             ..Default::default()
         }
     }

@@ -39,6 +39,21 @@
 //! - [`ClarabelBackend`] (default): interior point, pure Rust; in-place updates; no warm start.
 //! - `OsqpBackend` (cargo feature `osqp`; building it needs `cmake`): ADMM; warm start and
 //!   in-place updates; deterministic settings.
+//! - [`RiccatiBackend`]: a primal-dual interior point (Mehrotra) written here, pure Rust on
+//!   faer. For a problem with a [`StageStructure`] its Newton systems are solved stage by stage
+//!   (Riccati recursions per independent channel, a faer Cholesky of the Schur complement of the
+//!   rows that couple channels or stages); otherwise by a faer sparse LDLᵀ of the KKT matrix.
+//!
+//! ## Staged problems (where the seam changed)
+//!
+//! A problem from a discrete-time optimal-control problem (the planner's: states
+//! `(q, v̂, â)`, input the jerk and the collision slack, constant-jerk dynamics) may carry a
+//! [`StageStructure`]: which variables are which stage's states and inputs, and which rows are
+//! the dynamics ([`QpProblem::with_stages`] checks it against the matrices and names the first
+//! mismatch). It is structural only — every value is still read from the CSC data, so
+//! [`QpBackend::update_values`] keeps both consistent — and it is optional: generic backends
+//! ignore it, and [`RiccatiBackend`] without it falls back to its sparse path. This is the one
+//! change to the seam for structure-exploiting solvers: the `QpBackend` trait is unchanged.
 //!
 //! The `conformance` feature adds the `conformance` module: the test suite every backend runs
 //! (`conformance::run_all::<B>(tolerance)`) and the planner-shaped QP generator used by the
@@ -83,7 +98,7 @@ mod osqp_backend;
 pub mod conformance;
 
 pub use backend::{BackendDetails, Capabilities, QpBackend, QpOutcome, QpStatus};
-pub use clarabel_backend::{ClarabelBackend, ClarabelSettings};
+pub use clarabel_backend::{ClarabelBackend, ClarabelLdl, ClarabelSettings};
 pub use csc::CscMatrix;
 pub use error::QpError;
 pub use problem::{KktResiduals, QpProblem, QpUpdate, RowKind};

@@ -88,3 +88,103 @@ fn staged_matches_sparse_and_clarabel() {
         );
     }
 }
+
+/// Value updates on the staged path give the fresh solve of the updated problem.
+#[test]
+fn staged_update_equals_fresh() {
+    use bomp_solvers::conformance::perturb;
+    use bomp_solvers::QpUpdate;
+    let qp = planner_shaped_qp_staged(3);
+    let moved = perturb(&qp, 7, 1e-2);
+    let update = QpUpdate {
+        p_values: Some(&moved.p().nzval),
+        q: Some(moved.q()),
+        a_values: Some(&moved.a().nzval),
+        l: Some(moved.l()),
+        u: Some(moved.u()),
+    };
+    let mut updated_qp = qp.clone();
+    updated_qp.update(&update).unwrap();
+    assert!(
+        updated_qp.stages().is_some(),
+        "an update keeps the staged description"
+    );
+    let mut b = RiccatiBackend::new(Default::default());
+    b.setup(&qp).unwrap();
+    b.solve().unwrap();
+    b.update_values(&update).unwrap();
+    let updated = b.solve().unwrap();
+    let fresh = solve::<RiccatiBackend>(Default::default(), &updated_qp);
+    assert!(updated.details.raw_status.contains("riccati"));
+    assert_eq!(updated.status, QpStatus::Solved);
+    for (a, b) in updated.x.iter().zip(&fresh.x) {
+        assert!((a - b).abs() < 1e-7 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+}
+
+/// A description that does not fit the problem is an error naming what does not fit.
+#[test]
+fn stage_mismatch_names_the_problem() {
+    use bomp_solvers::conformance::{planner_shaped_qp_with, planner_shaped_stages, PlannerShape};
+    use bomp_solvers::{QpError, StageStructure};
+    let shape = PlannerShape::default();
+    let qp = planner_shaped_qp_with(0, shape);
+    let message = |r: Result<QpProblem, QpError>| match r {
+        Err(QpError::StageMismatch { what }) => what,
+        other => panic!("expected a stage mismatch, got {other:?}"),
+    };
+    // Dynamics rows shifted by one: the row named for x_1[0] has no entry on x_1[0].
+    let (h, nj) = (shape.horizon, shape.joints);
+    let block = 4 * nj;
+    let shifted = StageStructure::new(
+        h,
+        3 * nj,
+        nj + 1,
+        |t, k| t * block + k,
+        |t, k| {
+            if k < nj {
+                t * block + 3 * nj + k
+            } else {
+                h * block + 3 * nj + t
+            }
+        },
+        |t, k| (3 * (t * nj + k % nj) + k / nj + 1) % (3 * nj * h),
+    )
+    .unwrap();
+    let what = message(qp.clone().with_stages(shifted));
+    assert!(what.contains("dynamics") && what.contains("row"), "{what}");
+    // One stage too many: a column beyond the problem.
+    let long = StageStructure::new(
+        h + 1,
+        3 * nj,
+        nj + 1,
+        |t, k| t * block + k,
+        |t, k| t * block + 3 * nj + k,
+        |t, k| 3 * (t * nj + k % nj) + k / nj,
+    )
+    .unwrap();
+    let what = message(qp.clone().with_stages(long));
+    assert!(
+        what.contains("column") && what.contains("variables"),
+        "{what}"
+    );
+    // P coupling two stages.
+    let mut p: Vec<(usize, usize, f64)> = qp.p().iter().collect();
+    p.push((0, block, 0.1)); // q_0[0] with q_1[0]
+    let p = bomp_solvers::CscMatrix::from_triplets(qp.num_vars(), qp.num_vars(), &p).unwrap();
+    let coupled = QpProblem::new(
+        p,
+        qp.q().to_vec(),
+        qp.a().clone(),
+        qp.l().to_vec(),
+        qp.u().to_vec(),
+    )
+    .unwrap();
+    let what = message(coupled.with_stages(planner_shaped_stages(shape)));
+    assert!(
+        what.contains("P has an entry") && what.contains("different stages"),
+        "{what}"
+    );
+    // The right description is accepted.
+    assert!(qp.with_stages(planner_shaped_stages(shape)).is_ok());
+}

@@ -388,9 +388,9 @@ fn run(
     // its multipliers y = A_I x − target; both shifted into the interior. ---
     let mut d = vec![0.0; m];
     let mut b1: Vec<f64> = q.iter().map(|v| -v).collect();
-    // The rows' least-squares weight grows with the linear cost, so that a large penalty weight
-    // (the planner's slack cost) cannot push the start far outside the rows.
-    let d_init = 1.0 / inf_norm(q).max(1.0);
+    // (Weighting the rows by 1/‖q‖∞ instead cut the iterations on the conformance QPs but made
+    // many of the planner's SQP QPs hit the iteration limit: measured, not kept.)
+    let d_init = 1.0;
     let mut b2 = vec![0.0; m];
     for i in 0..m {
         match rows[i] {
@@ -448,6 +448,7 @@ fn run(
     let (mut dsu, mut dsl, mut dlu, mut dll) =
         (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut tiny_steps = 0;
+    let (no_x, no_ax) = (vec![0.0; n], vec![0.0; m]);
     for it in 0..settings.max_iter {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             let yc = combined_y(&rows, &ye, &lu, &ll);
@@ -587,11 +588,24 @@ fn run(
             }
             alpha = max_step(&rows, &su, &dsu, &sl, &dsl, &lu, &dlu, &ll, &dll);
             if pass == 0 {
-                // Infeasibility certificates along the predictor direction.
-                if let Some(status) = certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings) {
+                // Infeasibility certificates along the predictor direction, and (primal) in
+                // the dual iterate itself, which grows along the certificate when the rows
+                // cannot be met.
+                let found =
+                    certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings).or_else(|| {
+                        certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings)
+                            .filter(|s| *s == QpStatus::PrimalInfeasible)
+                    });
+                if let Some(status) = found {
+                    let (dy, dlu, dll) =
+                        if certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings).is_some() {
+                            (&dy, &dlu, &dll)
+                        } else {
+                            (&ye, &lu, &ll)
+                        };
                     let (xs, ys) = match status {
                         QpStatus::DualInfeasible => (dz.clone(), vec![0.0; m]),
-                        _ => (vec![0.0; n], combined_y(&rows, &dy, &dlu, &dll)),
+                        _ => (vec![0.0; n], combined_y(&rows, dy, dlu, dll)),
                     };
                     return Ok(RunResult {
                         status,

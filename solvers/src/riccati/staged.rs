@@ -1102,3 +1102,238 @@ fn chol_solve(l: &[f64], n: usize, b: &mut [f64]) {
         b[i] = v / l[i * n + i];
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The staged Newton solve against a dense solve of the same KKT system, on random staged
+    //! problems (property test, fixed seed).
+
+    use super::*;
+    use crate::{CscMatrix, QpProblem, StageStructure};
+    use faer::linalg::solvers::Solve;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+
+    /// A random staged problem: `channels` independent channels of 1–2 states and 1 input
+    /// (dense dynamics and stage costs inside a channel), fixed initial states, box rows on
+    /// some variables, coupling rows over random variables, and optionally a fixed terminal
+    /// state. Returns the problem and the Newton weights D (0 on equalities).
+    fn random_problem(seed: u64) -> (QpProblem, Vec<f64>) {
+        let mut rng = crate::conformance::SplitMix64(seed);
+        let horizon = 1 + rng.below(5);
+        let channels = 1 + rng.below(3);
+        let sizes: Vec<usize> = (0..channels).map(|_| 1 + rng.below(2)).collect();
+        let nx: usize = sizes.iter().sum();
+        let nu = channels;
+        let x_col = |t: usize, k: usize| t * (nx + nu) + k;
+        let u_col = |t: usize, k: usize| t * (nx + nu) + nx + k;
+        let n = (horizon + 1) * nx + horizon * nu;
+        let x_col = move |t: usize, k: usize| {
+            if t < horizon {
+                x_col(t, k)
+            } else {
+                horizon * (nx + nu) + k
+            }
+        };
+        let mut p = Vec::new();
+        let mut a = Vec::new();
+        let mut l = Vec::new();
+        let mut u = Vec::new();
+        let mut d = Vec::new();
+        let mut row = 0;
+        let mut start = 0;
+        let mut chan_states = Vec::new();
+        for &sz in &sizes {
+            chan_states.push((start..start + sz).collect::<Vec<_>>());
+            start += sz;
+        }
+        // Stage costs: a random PSD block per channel and stage (states and its input).
+        for t in 0..=horizon {
+            for (c, states) in chan_states.iter().enumerate() {
+                let mut vars: Vec<usize> = states.iter().map(|&k| x_col(t, k)).collect();
+                if t < horizon {
+                    vars.push(u_col(t, c));
+                }
+                let w = vars.len();
+                let m: Vec<f64> = (0..w * w).map(|_| rng.range(-1.0, 1.0)).collect();
+                for i in 0..w {
+                    for j in i..w {
+                        let mut v: f64 = (0..w).map(|k| m[i * w + k] * m[j * w + k]).sum();
+                        if i == j {
+                            v += if t < horizon && i == w - 1 { 0.5 } else { 0.0 };
+                        }
+                        let (r, cc) = (vars[i].min(vars[j]), vars[i].max(vars[j]));
+                        p.push((r, cc, v));
+                    }
+                }
+            }
+        }
+        let mut dyn_rows = vec![0; horizon * nx];
+        for t in 0..horizon {
+            for (c, states) in chan_states.iter().enumerate() {
+                for &k in states {
+                    a.push((row, x_col(t + 1, k), 1.0 + rng.uniform()));
+                    for &k2 in states {
+                        a.push((row, x_col(t, k2), rng.range(-1.0, 1.0)));
+                    }
+                    a.push((row, u_col(t, c), rng.range(-1.0, 1.0)));
+                    let b = rng.range(-1.0, 1.0);
+                    l.push(b);
+                    u.push(b);
+                    d.push(0.0);
+                    dyn_rows[t * nx + k] = row;
+                    row += 1;
+                }
+            }
+        }
+        let fix = |row: &mut usize,
+                   col: usize,
+                   rng: &mut crate::conformance::SplitMix64,
+                   a: &mut Vec<_>,
+                   l: &mut Vec<f64>,
+                   u: &mut Vec<f64>,
+                   d: &mut Vec<f64>| {
+            a.push((*row, col, 1.0 + rng.uniform()));
+            let v = rng.range(-1.0, 1.0);
+            l.push(v);
+            u.push(v);
+            d.push(0.0);
+            *row += 1;
+        };
+        for k in 0..nx {
+            fix(
+                &mut row,
+                x_col(0, k),
+                &mut rng,
+                &mut a,
+                &mut l,
+                &mut u,
+                &mut d,
+            );
+        }
+        if rng.uniform() < 0.5 {
+            for k in 0..nx {
+                fix(
+                    &mut row,
+                    x_col(horizon, k),
+                    &mut rng,
+                    &mut a,
+                    &mut l,
+                    &mut u,
+                    &mut d,
+                );
+            }
+        }
+        // Box rows (local) and coupling rows, with random interior-point weights.
+        for col in 0..n {
+            if rng.uniform() < 0.5 {
+                a.push((row, col, 1.0));
+                l.push(-1.0);
+                u.push(1.0);
+                d.push(10f64.powf(rng.range(-3.0, 3.0)));
+                row += 1;
+            }
+        }
+        for _ in 0..rng.below(4) {
+            for col in 0..n {
+                if rng.uniform() < 0.3 {
+                    a.push((row, col, rng.range(-1.0, 1.0)));
+                }
+            }
+            l.push(f64::NEG_INFINITY);
+            u.push(1.0);
+            d.push(10f64.powf(rng.range(-3.0, 3.0)));
+            row += 1;
+        }
+        let pm = CscMatrix::from_triplets(n, n, &p).unwrap();
+        let am = CscMatrix::from_triplets(row, n, &a).unwrap();
+        let stages =
+            StageStructure::new(horizon, nx, nu, x_col, u_col, |t, k| dyn_rows[t * nx + k])
+                .unwrap();
+        let qp = QpProblem::new(pm, vec![0.0; n], am, l, u)
+            .unwrap()
+            .with_stages(stages)
+            .unwrap();
+        (qp, d)
+    }
+
+    #[test]
+    fn staged_solve_equals_dense_kkt_solve() {
+        let mut runner = TestRunner::new_with_rng(
+            Config {
+                cases: 200,
+                failure_persistence: None,
+                ..Config::default()
+            },
+            TestRng::from_seed(RngAlgorithm::ChaCha, b"bomp-solvers riccati vs dense 01"),
+        );
+        runner
+            .run(&any::<u64>(), |seed| {
+                let (qp, d) = random_problem(seed);
+                let (n, m) = (qp.num_vars(), qp.num_constraints());
+                let mut rng = crate::conformance::SplitMix64(seed ^ 1);
+                let b1: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
+                let b2: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
+                let mut kkt = StagedKkt::new(&qp, qp.stages().unwrap()).unwrap();
+                kkt.factor(&qp, &d).unwrap();
+                let (mut dz, mut dy) = (vec![0.0; n], vec![0.0; m]);
+                kkt.solve(&qp, &b1, &b2, &mut dz, &mut dy);
+                // Dense [P, Aᵀ; A, −D].
+                let dim = n + m;
+                let mut k = faer::Mat::<f64>::zeros(dim, dim);
+                for (r, c, v) in qp.p().iter() {
+                    k[(r, c)] += v;
+                    if r != c {
+                        k[(c, r)] += v;
+                    }
+                }
+                for (r, c, v) in qp.a().iter() {
+                    k[(n + r, c)] += v;
+                    k[(c, n + r)] += v;
+                }
+                // The staged solver's regularization: δ on every stage Hessian and on the
+                // coupling rows' weights.
+                for i in 0..n {
+                    k[(i, i)] += DELTA;
+                }
+                for i in 0..m {
+                    let reg = if kkt.role[i] == RowRole::Coupling {
+                        DELTA
+                    } else {
+                        0.0
+                    };
+                    k[(n + i, n + i)] = -(d[i] + reg);
+                }
+                let mut rhs = faer::Mat::<f64>::zeros(dim, 1);
+                for i in 0..n {
+                    rhs[(i, 0)] = b1[i];
+                }
+                for i in 0..m {
+                    rhs[(n + i, 0)] = b2[i];
+                }
+                let sol = k.partial_piv_lu().solve(&rhs);
+                let scale = 1.0 + (0..dim).fold(0.0f64, |a, i| a.max(sol[(i, 0)].abs()));
+                // A random terminal state may be (nearly) out of reach of the inputs: the KKT
+                // matrix is then singular and the case says nothing.
+                prop_assume!(scale < 1e6);
+                for i in 0..n {
+                    prop_assert!(
+                        (dz[i] - sol[(i, 0)]).abs() <= 1e-8 * scale,
+                        "dz[{i}] {} vs {}",
+                        dz[i],
+                        sol[(i, 0)]
+                    );
+                }
+                for i in 0..m {
+                    prop_assert!(
+                        (dy[i] - sol[(n + i, 0)]).abs() <= 1e-8 * scale,
+                        "dy[{i}] {} vs {}",
+                        dy[i],
+                        sol[(n + i, 0)]
+                    );
+                }
+                Ok(())
+            })
+            .unwrap();
+    }
+}
