@@ -18,9 +18,9 @@ use crate::{
 /// Defaults are Clarabel 0.11's own, except where marked **departure**. Fixed (not settable)
 /// departures: `presolve_enable = false` (Clarabel's default is `true`; presolve may drop rows,
 /// which would forbid in-place updates), `input_sparse_dropzeros = false` (as Clarabel's default;
-/// fixed because dropping explicit zeros would also forbid updates), `direct_solve_method =
-/// "qdldl"` (Clarabel's `"auto"` resolves to it in this build). The time limit is not a setting:
-/// use [`QpBackend::set_time_limit`].
+/// fixed because dropping explicit zeros would also forbid updates). `direct_solve_method` is
+/// chosen by [`ClarabelSettings::ldl`] (`"qdldl"` by default, which Clarabel's `"auto"` resolves
+/// to in this build). The time limit is not a setting: use [`QpBackend::set_time_limit`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ClarabelSettings {
