@@ -591,18 +591,13 @@ fn run(
                 // Infeasibility certificates along the predictor direction, and (primal) in
                 // the dual iterate itself, which grows along the certificate when the rows
                 // cannot be met.
-                let found =
-                    certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings).or_else(|| {
-                        certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings)
-                            .filter(|s| *s == QpStatus::PrimalInfeasible)
-                    });
-                if let Some(status) = found {
-                    let (dy, dlu, dll) =
-                        if certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings).is_some() {
-                            (&dy, &dlu, &dll)
-                        } else {
-                            (&ye, &lu, &ll)
-                        };
+                let found = match certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings) {
+                    Some(status) => Some((status, (&dy, &dlu, &dll))),
+                    None => certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings)
+                        .filter(|s| *s == QpStatus::PrimalInfeasible)
+                        .map(|status| (status, (&ye, &lu, &ll))),
+                };
+                if let Some((status, (dy, dlu, dll))) = found {
                     let (xs, ys) = match status {
                         QpStatus::DualInfeasible => (dz.clone(), vec![0.0; m]),
                         _ => (vec![0.0; n], combined_y(&rows, dy, dlu, dll)),

@@ -725,22 +725,10 @@ impl Channel {
                 }
                 qu[j] = acc;
             }
-            // w = L⁻¹ q_u (forward substitution), k = −L⁻ᵀ w
-            for i in 0..r {
-                let mut v = qu[i];
-                for k in 0..i {
-                    v -= l[i * r + k] * qu[k];
-                }
-                qu[i] = v / l[i * r + i];
-            }
+            // w = L⁻¹ q_u, then −k = L⁻ᵀ w
+            forward_subst(l, r, &mut qu[..r]);
             out[t * r..(t + 1) * r].copy_from_slice(&qu[..r]);
-            for i in (0..r).rev() {
-                let mut v = qu[i];
-                for k in i + 1..r {
-                    v -= l[k * r + i] * qu[k];
-                }
-                qu[i] = v / l[i * r + i];
-            }
+            backward_subst(l, r, &mut qu[..r]);
             for i in 0..s {
                 let mut acc = -g[self.cols_x[t * s + i]];
                 for k in 0..s {
@@ -1087,6 +1075,13 @@ fn chol_in_place(m: &mut [f64], n: usize) -> bool {
 /// Solves `L Lᵀ x = b` in place with the factor of [`chol_in_place`].
 #[inline(always)]
 fn chol_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    forward_subst(l, n, b);
+    backward_subst(l, n, b);
+}
+
+/// `b ← L⁻¹ b` for the lower factor of [`chol_in_place`].
+#[inline(always)]
+fn forward_subst(l: &[f64], n: usize, b: &mut [f64]) {
     for i in 0..n {
         let mut v = b[i];
         for k in 0..i {
@@ -1094,6 +1089,11 @@ fn chol_solve(l: &[f64], n: usize, b: &mut [f64]) {
         }
         b[i] = v / l[i * n + i];
     }
+}
+
+/// `b ← L⁻ᵀ b` for the lower factor of [`chol_in_place`].
+#[inline(always)]
+fn backward_subst(l: &[f64], n: usize, b: &mut [f64]) {
     for i in (0..n).rev() {
         let mut v = b[i];
         for k in i + 1..n {
