@@ -22,6 +22,12 @@
 //! region. The shortest feasible `h` is found by a search over `h` ([`Planner`]).
 //!
 //! ## Crates
+//! - [`bomp_planner`]: the planner library (problem, SQP, duration search, warm starts, pick
+//!   preparation, verify), re-exported here whole, so `bomp::Planner` is `bomp_planner::Planner`;
+//! - [`bomp_baselines`]: Up-Over-Down and RRT* with their time parameterizations, as
+//!   [`baselines`];
+//! - this crate: the application on top — the CLI, `bomp bench`, datasets and training,
+//!   perception, the picking loop, pictures and scene generation;
 //! - [`bomp_robots`]: the `Robot` seam, URDF chains, the UR5 and its closed-form IK;
 //! - [`bomp_solvers`]: the `QpBackend` seam with Clarabel (default) and OSQP (feature `osqp`);
 //! - [`bomp_environments`]: the `CollisionEnv` seam, capsule height maps and mesh scenes.
@@ -29,35 +35,16 @@
 //! Units are SI (m, rad, s); the world frame is the robot's `base_link` frame, z up; quaternions
 //! are written `[x, y, z, w]`.
 
-pub mod baselines;
+pub use bomp_baselines as baselines;
+pub use bomp_planner::*;
+
 pub mod bench;
 pub mod cli;
 pub mod dataset;
-mod error;
 pub mod perception;
 pub mod picking;
 pub mod pipeline;
-mod plan_error;
-mod planner;
 pub mod plot;
-mod problem;
-pub mod scene;
 pub mod scenegen;
-pub mod sqp;
-pub mod timeopt;
-mod trajectory;
-pub mod trajectory_file;
-pub mod verify;
-pub mod warmstart;
-mod workcell;
-
-pub use error::BompError;
-pub use plan_error::PlanError;
-pub use planner::{
-    planner_clarabel_settings, planner_riccati_settings, PlanMetrics, PlanReport, PlanStatus,
-    Planner, Progress, Trial, CLEARANCE_HORIZON, CLEARANCE_SAMPLES_PER_SEGMENT,
-};
-pub use problem::{GraspRecord, PlanningProblem};
-pub use sqp::{JacobianMode, LiftSeed, PlannerSettings, SearchMode};
-pub use trajectory::{LimitUsage, State, Trajectory};
-pub use workcell::{CameraSpec, Dropoff, LoadedWorkcell, Workcell};
+#[cfg(feature = "learned")]
+pub mod train;

@@ -4,9 +4,8 @@
 use std::path::Path;
 
 use bomp::scene::{prepare_pick, PickSettings, Scene, SplitMix64};
-use bomp::warmstart::learned::{
-    features, train, NetSpec, Normalization, TrainSettings, TrainingSet, WarmStartNet,
-};
+use bomp::train::{train, TrainSettings, TrainingSet};
+use bomp::warmstart::learned::{features, NetSpec, Normalization, WarmStartNet};
 use bomp::warmstart::{
     LearnedWarmStart, LiftWarmStart, LinearWarmStart, WarmStart, WarmStartKind, WarmStarter,
 };

@@ -88,8 +88,10 @@ pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
 pub mod perception;
+pub mod rng;
 pub mod scene;
 pub mod shape;
+#[cfg(feature = "sim")]
 pub mod sim;
 
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
@@ -118,11 +120,14 @@ pub use mesh::{
 pub use perception::{
     DetectedBox, Detection, Perceived, Perception, PerceptionError, PerceptionSettings,
 };
+pub use rng::SplitMix64;
+pub use scene::PAPER_BOX_SIZES;
 pub use scene::{validate_boxes, Bin, BoxObject};
 pub use shape::{
     BoxColumnQuery, ColumnHit, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z,
 };
-pub use sim::{BinSimulation, BoxType, DropSettings, SimStats, PAPER_BOX_SIZES};
+#[cfg(feature = "sim")]
+pub use sim::{BinSimulation, BoxType, DropSettings, SimStats};
 
 /// Re-export of the parry capsule used as the query type.
 pub use parry3d_f64::shape::Capsule;

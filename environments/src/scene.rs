@@ -203,3 +203,11 @@ pub fn validate_boxes(boxes: &[BoxObject]) -> Result<(), EnvError> {
     }
     Ok(())
 }
+
+/// The paper's four box sizes (4×4×2, 6×4×3, 7×5×2 and 9×6×3 in), m.
+pub const PAPER_BOX_SIZES: [[f64; 3]; 4] = [
+    [0.1016, 0.1016, 0.0508],
+    [0.1524, 0.1016, 0.0762],
+    [0.1778, 0.127, 0.0508],
+    [0.2286, 0.1524, 0.0762],
+];

@@ -1,5 +1,6 @@
 //! Simulated execution of a pick: a clean lift records nothing, a box driven into its neighbour
 //! or back onto the floor it left is a contact, the box is released and the others stay put.
+#![cfg(feature = "sim")]
 
 use bomp_environments::sim::{
     BinSimulation, CarriedShape, DropSettings, ExecutionSettings, ToolCapsule, Touched,

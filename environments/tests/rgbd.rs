@@ -1,6 +1,7 @@
 //! The virtual RGB-D camera on simulated bins: depth and instance ids against analytic ray–box
 //! intersections, the height map from depth against the visible box tops, the wall-face inset,
 //! the look-at camera, and the instance / colour PNGs.
+#![cfg(feature = "sim")]
 
 use bomp_environments::sim::{BinSimulation, DropSettings};
 use bomp_environments::{

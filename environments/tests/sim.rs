@@ -1,6 +1,7 @@
 //! Physics-simulated bins: settled boxes lie inside the bin without interpenetrating, the same
 //! seed gives the same poses bit for bit, the picking cycle takes the topmost box, boxes that
 //! leave the bin are removed and counted, bad settings are named.
+#![cfg(feature = "sim")]
 
 use bomp_environments::sim::{
     box_inside_bin, BinSimulation, BoxType, DropSettings, PAPER_BOX_SIZES,

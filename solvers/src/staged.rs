@@ -58,7 +58,7 @@ impl fmt::Display for StageVar {
     }
 }
 
-/// The staged description of a QP (see the [module docs](self)).
+/// The staged description of a QP (see the module docs).
 ///
 /// Built by the code that builds the QP (the planner's layout) and checked against the CSC
 /// problem by [`QpProblem::with_stages`](crate::QpProblem::with_stages), which names the first

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use super::{progress, write_atomic};
-use crate::warmstart::learned::{train, TrainSettings, TrainingSet};
+use crate::train::{train, TrainSettings, TrainingSet};
 use crate::BompError;
 
 /// Arguments of `bomp train`.

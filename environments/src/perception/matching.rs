@@ -35,7 +35,7 @@ pub struct SeenFace {
     /// `normal · p` on the face, m.
     pub offset: f64,
     /// Extents `(min, max)` along each of the other two box axes, keyed by axis index (0–2) in
-    /// the frame of [`BoxFit::axes`].
+    /// the frame of the box rotation ([`BoxFit::rotation`]).
     pub extents: [(usize, f64, f64); 2],
     /// Inlier count.
     pub inliers: usize,

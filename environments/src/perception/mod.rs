@@ -206,7 +206,7 @@ pub struct PerceptionSettings {
 impl Default for PerceptionSettings {
     fn default() -> Self {
         PerceptionSettings {
-            sizes: crate::sim::PAPER_BOX_SIZES.to_vec(),
+            sizes: crate::scene::PAPER_BOX_SIZES.to_vec(),
             segmenter: DepthSegmenter::default(),
             ransac: RansacSettings::default(),
             max_match_error: 0.5,

@@ -148,7 +148,7 @@ impl BinSimulation {
     /// whatever the plan assumed about it); at every `1 / rate_hz` s the tip goes to
     /// `tip_pose(t)` (world frame, `t` in `[0, duration]`), the box and the `tool` capsules
     /// (tip frame) follow it kinematically, and the world is stepped with every other box
-    /// dynamic. Contacts are recorded as the [module docs](self) say. Once every carried shape is
+    /// dynamic. Contacts are recorded as the module docs say. Once every carried shape is
     /// above the rim and the pile (by [`ExecutionSettings::clear_margin`]) physics stops; the box
     /// is released (removed), and the pile settles as after [`BinSimulation::remove`].
     ///

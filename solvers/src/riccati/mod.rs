@@ -96,7 +96,7 @@ impl RiccatiSettings {
     }
 }
 
-/// The Riccati interior-point backend (see the [module docs](self)).
+/// The Riccati interior-point backend (see the module docs).
 pub struct RiccatiBackend {
     settings: RiccatiSettings,
     time_limit: Option<Duration>,

@@ -227,7 +227,7 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     /// Samples per segment K.
     pub samples: usize,
     /// A sample is accepted when every pair's inflated distance is `≥ −acceptance` (start
-    /// contacts: see the [module docs](self)), m.
+    /// contacts: see the module docs), m.
     pub acceptance: f64,
     /// How much closer than at the start a start contact may come, m.
     pub separation_tolerance: f64,

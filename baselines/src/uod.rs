@@ -41,7 +41,7 @@ use super::{
     finish, max_norm, time_and_check, BaselineDetails, BaselineError, BaselineResult,
     BaselineStatus, Checker, CollisionSettings, Timing, TimingSettings,
 };
-use crate::scene::Pick;
+use bomp_planner::scene::Pick;
 
 /// The stages of Up-Over-Down.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -262,13 +262,13 @@ struct Interval {
 /// [module documentation](self).
 ///
 /// ```
-/// use bomp::baselines::{TimedTrajectory, Totg, TotgSettings};
+/// use bomp_baselines::{TimedTrajectory, Totg, TotgSettings};
 /// let path = vec![vec![0.0, 0.0], vec![1.0, 0.0], vec![1.0, 1.0]];
 /// let t = Totg::new(&path, &[1.0, 1.0], &[2.0, 2.0], &TotgSettings::default())?;
 /// let end = t.state_at(t.duration());
 /// assert!((end.q[0] - 1.0).abs() < 1e-9 && (end.q[1] - 1.0).abs() < 1e-9);
 /// assert!(end.v.iter().all(|v| v.abs() < 1e-9));
-/// # Ok::<(), bomp::baselines::BaselineError>(())
+/// # Ok::<(), bomp_baselines::BaselineError>(())
 /// ```
 #[derive(Clone, Debug)]
 pub struct Totg {

@@ -16,12 +16,12 @@ use super::{BaselineError, TimedTrajectory};
 /// A sequence of jerk-limited rest-to-rest motions through waypoints.
 ///
 /// ```
-/// use bomp::baselines::{RuckigSegments, TimedTrajectory};
+/// use bomp_baselines::{RuckigSegments, TimedTrajectory};
 /// let path = vec![vec![0.0, 0.0], vec![1.0, 0.5], vec![0.0, 1.0]];
 /// let t = RuckigSegments::new(&path, &[1.0, 1.0], &[2.0, 2.0], &[20.0, 20.0])?;
 /// let mid = t.state_at(t.segment_end_times()[0]); // at rest at the first waypoint
 /// assert!((mid.q[0] - 1.0).abs() < 1e-9 && mid.v.iter().all(|v| v.abs() < 1e-9));
-/// # Ok::<(), bomp::baselines::BaselineError>(())
+/// # Ok::<(), bomp_baselines::BaselineError>(())
 /// ```
 #[derive(Clone, Debug)]
 pub struct RuckigSegments {

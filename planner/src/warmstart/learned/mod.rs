@@ -4,7 +4,7 @@
 //!
 //! - [`features`]: what the network is given and what it predicts, as flat vectors.
 //! - [`net`]: the network in candle and its model file.
-//! - [`train`]: training (split by scene, Adam, early stopping, seeded).
+//! - training (split by scene, Adam, early stopping, seeded) is the app's (`bomp::train`, `bomp train`).
 //!
 //! [`LearnedWarmStart`] proposes the predicted trajectory at `margin · t_predicted` (the margin
 //! is fitted on the validation split); the planner tries it before its lift-first seeds and,
@@ -18,7 +18,6 @@
 
 pub mod features;
 pub mod net;
-pub mod train;
 
 use std::path::Path;
 use std::sync::Arc;
@@ -27,12 +26,17 @@ use crate::warmstart::{LinearWarmStart, WarmStart, WarmStartRequest, WarmStarter
 use crate::{BompError, PlanError, Trajectory};
 
 pub use net::{ModelMeta, NetSpec, Normalization, WarmStartNet};
-pub use train::{train, TrainSettings, TrainingRecord, TrainingSet};
 
 /// The shipped model (trained with the height map): `assets/models/bomp.safetensors`.
-pub const SHIPPED_MODEL: &[u8] = include_bytes!("../../../assets/models/bomp.safetensors");
+pub const SHIPPED_MODEL: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../assets/models/bomp.safetensors"
+));
 /// The shipped NH model (trained without the height map): `assets/models/bomp-nh.safetensors`.
-pub const SHIPPED_NH_MODEL: &[u8] = include_bytes!("../../../assets/models/bomp-nh.safetensors");
+pub const SHIPPED_NH_MODEL: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../assets/models/bomp-nh.safetensors"
+));
 
 /// A [`WarmStarter`] from a trained [`WarmStartNet`].
 #[derive(Clone, Debug)]

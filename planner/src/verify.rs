@@ -448,7 +448,7 @@ fn plan_err(e: crate::PlanError) -> BompError {
 #[allow(clippy::too_many_arguments)]
 pub fn verify_timed(
     scene: &Scene,
-    traj: &dyn crate::baselines::TimedTrajectory,
+    traj: &dyn crate::timed::TimedTrajectory,
     input: &CollisionInput<'_>,
     goal: &[f64],
     cell: &LoadedWorkcell,
@@ -548,7 +548,7 @@ pub fn verify_timed(
     Ok(VerifyReport { checks, passed })
 }
 
-impl crate::baselines::TimedTrajectory for crate::Trajectory {
+impl crate::timed::TimedTrajectory for crate::Trajectory {
     fn dof(&self) -> usize {
         self.dof
     }

@@ -16,12 +16,11 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
-use serde::{Deserialize, Serialize};
 
-use super::features::{features, t_bound, targets};
-use super::net::{NetSpec, Normalization, WarmStartNet};
 use crate::dataset::{chunk_path, read_chunk, read_manifest, Manifest, Record};
 use crate::scene::SplitMix64;
+use crate::warmstart::learned::features::{features, t_bound, targets};
+use crate::warmstart::learned::net::{NetSpec, Normalization, WarmStartNet};
 use crate::BompError;
 
 /// How to train.
@@ -99,52 +98,7 @@ impl TrainSettings {
     }
 }
 
-/// What training did; stored in the model file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainingRecord {
-    /// FNV-1a digest of the records used (inputs and targets), hexadecimal.
-    pub dataset_digest: String,
-    /// The dataset's base seed.
-    pub dataset_seed: u64,
-    /// The dataset's git commit, when its manifest has one.
-    pub dataset_commit: Option<String>,
-    /// Records in the training split.
-    pub records_train: usize,
-    /// Records in the validation split.
-    pub records_validation: usize,
-    /// The seed.
-    pub seed: u64,
-    /// Whether the height map was an input.
-    pub heightmap: bool,
-    /// Batch size.
-    pub batch: usize,
-    /// Learning rate.
-    pub learning_rate: f64,
-    /// Weight of `ln t_step` in the loss.
-    pub t_step_weight: f64,
-    /// Epochs run.
-    pub epochs: usize,
-    /// The epoch whose weights were kept (lowest validation loss), from 1.
-    pub best_epoch: usize,
-    /// Mean training loss per epoch.
-    pub train_loss: Vec<f64>,
-    /// Validation loss per epoch.
-    pub validation_loss: Vec<f64>,
-    /// Median and 90th percentile of |ln(t_predicted / t_opt)| on the validation split.
-    pub validation_t_step_error: [f64; 2],
-    /// The same for a constant factor on the bound (the training split's median, as
-    /// [`RuckigWarmStart`](crate::warmstart::RuckigWarmStart) does): what the network buys.
-    pub validation_t_step_error_constant: [f64; 2],
-    /// Root mean square error of the interior knots on the validation split, rad.
-    pub validation_knot_rmse: f64,
-    /// The duration margin and the quantile it was fitted at.
-    pub t_step_margin: [f64; 2],
-    /// Wall-clock time of the training, s.
-    pub seconds: f64,
-    /// The bomp version that trained it.
-    pub bomp_version: String,
-}
+pub use crate::warmstart::learned::net::TrainingRecord;
 
 /// Training examples: inputs and targets as flat vectors.
 #[derive(Clone, Debug, PartialEq)]

@@ -209,10 +209,10 @@ pub struct ModelMeta {
     pub normalization: Normalization,
     /// The warm start proposes the predicted `t_step` times this (fitted on the validation
     /// split so that the proposal is rarely below the optimum; see
-    /// [`TrainSettings::margin_quantile`](super::train::TrainSettings::margin_quantile)).
+    /// `bomp::train::TrainSettings::margin_quantile`).
     pub t_step_margin: f64,
     /// How the weights were trained.
-    pub training: Option<super::train::TrainingRecord>,
+    pub training: Option<TrainingRecord>,
 }
 
 /// The network: its metadata and parameters (candle `Var`s on the CPU, f32).
@@ -502,7 +502,7 @@ impl WarmStartNet {
     /// Writes the model file atomically (a temporary file, then a rename).
     pub fn save(&self, path: &Path) -> Result<(), BompError> {
         let bytes = self.to_bytes()?;
-        crate::dataset::write_atomic(path, &bytes)
+        crate::io::write_atomic(path, &bytes)
     }
 
     /// Reads a model file; `source` names it in errors.
@@ -575,4 +575,51 @@ impl WarmStartNet {
     pub fn dtype(&self) -> DType {
         DType::F32
     }
+}
+
+/// What training did (`bomp train`, `bomp::train`); stored in the model file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainingRecord {
+    /// FNV-1a digest of the records used (inputs and targets), hexadecimal.
+    pub dataset_digest: String,
+    /// The dataset's base seed.
+    pub dataset_seed: u64,
+    /// The dataset's git commit, when its manifest has one.
+    pub dataset_commit: Option<String>,
+    /// Records in the training split.
+    pub records_train: usize,
+    /// Records in the validation split.
+    pub records_validation: usize,
+    /// The seed.
+    pub seed: u64,
+    /// Whether the height map was an input.
+    pub heightmap: bool,
+    /// Batch size.
+    pub batch: usize,
+    /// Learning rate.
+    pub learning_rate: f64,
+    /// Weight of `ln t_step` in the loss.
+    pub t_step_weight: f64,
+    /// Epochs run.
+    pub epochs: usize,
+    /// The epoch whose weights were kept (lowest validation loss), from 1.
+    pub best_epoch: usize,
+    /// Mean training loss per epoch.
+    pub train_loss: Vec<f64>,
+    /// Validation loss per epoch.
+    pub validation_loss: Vec<f64>,
+    /// Median and 90th percentile of |ln(t_predicted / t_opt)| on the validation split.
+    pub validation_t_step_error: [f64; 2],
+    /// The same for a constant factor on the bound (the training split's median, as
+    /// [`RuckigWarmStart`](crate::warmstart::RuckigWarmStart) does): what the network buys.
+    pub validation_t_step_error_constant: [f64; 2],
+    /// Root mean square error of the interior knots on the validation split, rad.
+    pub validation_knot_rmse: f64,
+    /// The duration margin and the quantile it was fitted at.
+    pub t_step_margin: [f64; 2],
+    /// Wall-clock time of the training, s.
+    pub seconds: f64,
+    /// The bomp version that trained it.
+    pub bomp_version: String,
 }

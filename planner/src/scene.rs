@@ -559,7 +559,7 @@ pub struct PickSettings {
     /// geometry) makes the scene inconsistent, m (default: 0.005; settled physics leaves ≤ 2 mm).
     pub scene_tolerance: f64,
     /// The scene's boxes are a camera's detection of the target alone (see
-    /// [`crate::perception`]): carving by the image then knows nothing of the other boxes, and
+    /// `bomp::perception`): carving by the image then knows nothing of the other boxes, and
     /// carved cells rest on the detected box's underside (default: false).
     pub camera_only: bool,
 }
@@ -910,32 +910,7 @@ pub fn tip_point(robot: &dyn Robot, q: &[f64]) -> Option<Point3<f64>> {
         .map(|p| Point3::from(p.translation.vector))
 }
 
-/// The paper's four box sizes (4×4×2, 6×4×3, 7×5×2, 9×6×3 in), m.
-pub const PAPER_BOX_SIZES: [[f64; 3]; 4] = [
-    [0.1016, 0.1016, 0.0508],
-    [0.1524, 0.1016, 0.0762],
-    [0.1778, 0.127, 0.0508],
-    [0.2286, 0.1524, 0.0762],
-];
-
-/// SplitMix64, for seeded fixtures without an extra dependency.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+pub use bomp_environments::{SplitMix64, PAPER_BOX_SIZES};
 
 impl Scene {
     /// A seeded, deterministic bin of axis-aligned boxes stacked in columns (no physics): a

@@ -42,7 +42,7 @@ use super::{
     finish, path_length, time_and_check, BaselineDetails, BaselineError, BaselineResult,
     BaselineStatus, Checker, CollisionSettings, TimingSettings,
 };
-use crate::scene::{Pick, SplitMix64};
+use bomp_planner::scene::{Pick, SplitMix64};
 
 /// Settings of RRT*.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
