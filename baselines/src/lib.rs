@@ -32,6 +32,7 @@ use thiserror::Error;
 use bomp_planner::sqp::CollisionModel;
 pub use bomp_planner::timed::{max_jerk_fd, TimedState, TimedTrajectory};
 
+mod nearest;
 pub mod rrt;
 pub mod ruckig_segments;
 pub mod totg;

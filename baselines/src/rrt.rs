@@ -8,17 +8,21 @@
 //! - **steering** from the nearest node towards the sample by at most [`RrtSettings::range`]
 //!   (Euclidean, rad);
 //! - **near set**: the `k = ⌈e (1 + 1/d) ln(n)⌉` nearest nodes (the k-nearest RRT* rule, `d` the
-//!   number of joints, `n` the tree size); nearest and near neighbours by a linear scan;
+//!   number of joints, `n` the tree size); nearest and near neighbours from a k-d tree
+//!   (kiddo; a linear scan for more than 8 joints), ties broken by node index;
 //! - **choose parent** among the near nodes with a free edge, minimizing cost-to-come, then
 //!   **rewire** every near node that is reached more cheaply through the new one (costs
-//!   propagate to the rewired node's subtree);
+//!   propagate to the rewired node's subtree). Edges are checked lazily: parent candidates in
+//!   order of the cost they would give until one is free, and only those rewiring candidates
+//!   that the new node would improve — the same tree as checking every near edge, at a
+//!   fraction of the collision queries;
 //! - **edge validation** by dense interpolation (at most [`RrtSettings::edge_resolution`] rad
 //!   between checked configurations, max norm, midpoint first) with the planner's capsule model
 //!   (1 cm inflation, 1 cm tolerance).
 //!
-//! **Parallelism and determinism.** The near-set edges of each iteration (choose-parent and
-//! rewiring need the same edges) are validated in parallel with rayon and their results
-//! combined in index order, so the tree — and the result — depends only on the seed and the
+//! **Parallelism and determinism.** The edges an iteration checks (parent candidates in batches
+//! of the thread count, then the rewiring candidates) are validated in parallel with rayon and
+//! their results combined in index order, so the tree — and the result — depends only on the seed and the
 //! number of iterations, not on the number of threads or their timing. (MPT's PRRT* instead
 //! shares one tree between lock-free threads, which is not reproducible.) With a time budget
 //! the number of iterations depends on the machine; give an iteration cap
@@ -38,6 +42,7 @@ use bomp_robots::{AttachedCapsule, Robot};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::nearest::NodeIndex;
 use super::{
     finish, path_length, time_and_check, BaselineDetails, BaselineError, BaselineResult,
     BaselineStatus, Checker, CollisionSettings, TimingSettings,
@@ -137,13 +142,15 @@ pub struct RrtDetails {
     pub planning_s: f64,
 }
 
-/// The tree: flat configurations, parents, costs-to-come, children.
+/// The tree: flat configurations, parents, costs-to-come, children, and a nearest-neighbour
+/// index of the configurations.
 struct Tree {
     dof: usize,
     q: Vec<f64>,
     parent: Vec<usize>,
     cost: Vec<f64>,
     children: Vec<Vec<usize>>,
+    index: Box<dyn NodeIndex>,
 }
 
 const ROOT: usize = usize::MAX;
@@ -157,6 +164,7 @@ impl Tree {
     }
     fn push(&mut self, q: &[f64], parent: usize, cost: f64) -> usize {
         self.q.extend_from_slice(q);
+        self.index.add(q);
         self.parent.push(parent);
         self.cost.push(cost);
         self.children.push(Vec::new());
@@ -165,19 +173,6 @@ impl Tree {
             self.children[parent].push(index);
         }
         index
-    }
-    /// Squared distances from `x` to every node, into `out`.
-    fn distances(&self, x: &[f64], out: &mut Vec<(f64, usize)>) {
-        out.clear();
-        out.extend((0..self.len()).map(|i| {
-            let d: f64 = self
-                .node(i)
-                .iter()
-                .zip(x)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum();
-            (d, i)
-        }));
     }
     /// Moves `child` under `new_parent` with cost `new_cost`, lowering its subtree's costs.
     fn reparent(&mut self, child: usize, new_parent: usize, new_cost: f64) {
@@ -324,12 +319,14 @@ where
 
     // --- tree growth ---
     let mut rng = SplitMix64(settings.seed ^ 0x5252_542A_5345_4544);
+    let degenerate = (0..n).any(|i| hi[i] - lo[i] <= 0.0);
     let mut tree = Tree {
         dof: n,
         q: Vec::new(),
         parent: Vec::new(),
         cost: Vec::new(),
         children: Vec::new(),
+        index: <dyn NodeIndex>::new(n, degenerate),
     };
     tree.push(start, ROOT, 0.0);
     let k_rrg = std::f64::consts::E * (1.0 + 1.0 / n as f64);
@@ -352,11 +349,7 @@ where
                 x[i] = lo[i] + (hi[i] - lo[i]) * rng.next_f64();
             }
         }
-        tree.distances(&x, &mut dists);
-        let Some(&(d2, nearest)) = dists
-            .iter()
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-        else {
+        let Some((d2, nearest)) = tree.index.nearest(&x) else {
             continue;
         };
         let d = d2.sqrt();
@@ -380,36 +373,78 @@ where
             continue;
         }
         // the k nearest nodes of x_new, nearest first (ties by index)
-        tree.distances(&x_new, &mut dists);
         let k = ((k_rrg * (tree.len() as f64).ln()).ceil() as usize).clamp(1, tree.len());
-        if k < dists.len() {
-            dists.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            dists.truncate(k);
-        }
-        dists.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        tree.index.k_nearest(&x_new, k, &mut dists);
         let near: Vec<(f64, usize)> = dists.iter().map(|&(d2, i)| (d2.sqrt(), i)).collect();
-        let check = |&(_, j): &(f64, usize)| {
-            checker.edge_free(tree.node(j), &x_new, settings.edge_resolution)
+        let check = |tree: &Tree, m: usize| {
+            checker.edge_free(tree.node(near[m].1), &x_new, settings.edge_resolution)
         };
-        let free: Vec<bool> = if settings.parallel {
-            near.par_iter().map(check).collect::<Result<_, _>>()?
+        let mut free: Vec<Option<bool>> = vec![None; near.len()];
+        // choose parent: candidates by the cost they would give (ties: nearer first), checked
+        // in batches until one is free — the cheapest free one, as if every edge were checked
+        let mut order: Vec<usize> = (0..near.len()).collect();
+        order.sort_by(|&a, &b| {
+            let (ca, cb) = (
+                tree.cost[near[a].1] + near[a].0,
+                tree.cost[near[b].1] + near[b].0,
+            );
+            ca.total_cmp(&cb).then(a.cmp(&b))
+        });
+        let batch = if settings.parallel {
+            rayon::current_num_threads().max(1)
         } else {
-            near.iter().map(check).collect::<Result<_, _>>()?
+            1
         };
         let mut best: Option<(f64, usize)> = None;
-        for (&(dj, j), &ok) in near.iter().zip(&free) {
-            let c = tree.cost[j] + dj;
-            if ok && best.is_none_or(|(bc, _)| c < bc) {
-                best = Some((c, j));
+        for chunk in order.chunks(batch) {
+            let ok: Vec<bool> = if settings.parallel && chunk.len() > 1 {
+                chunk
+                    .par_iter()
+                    .map(|&m| check(&tree, m))
+                    .collect::<Result<_, _>>()?
+            } else {
+                chunk
+                    .iter()
+                    .map(|&m| check(&tree, m))
+                    .collect::<Result<_, _>>()?
+            };
+            for (&m, &f) in chunk.iter().zip(&ok) {
+                free[m] = Some(f);
+            }
+            if let Some((&m, _)) = chunk.iter().zip(&ok).find(|(_, &f)| f) {
+                best = Some((tree.cost[near[m].1] + near[m].0, near[m].1));
+                break;
             }
         }
         let Some((cost_new, parent)) = best else {
             continue;
         };
         let new = tree.push(&x_new, parent, cost_new);
-        for (&(dj, j), &ok) in near.iter().zip(&free) {
-            if ok && j != parent && cost_new + dj < tree.cost[j] - 1e-12 {
-                tree.reparent(j, new, cost_new + dj);
+        // rewire: only the near nodes the new one would reach more cheaply need their edge
+        // (costs only fall while rewiring, so no other node can become a candidate)
+        let improves = |tree: &Tree, m: usize| {
+            near[m].1 != parent && cost_new + near[m].0 < tree.cost[near[m].1] - 1e-12
+        };
+        let unknown: Vec<usize> = (0..near.len())
+            .filter(|&m| free[m].is_none() && improves(&tree, m))
+            .collect();
+        let ok: Vec<bool> = if settings.parallel {
+            unknown
+                .par_iter()
+                .map(|&m| check(&tree, m))
+                .collect::<Result<_, _>>()?
+        } else {
+            unknown
+                .iter()
+                .map(|&m| check(&tree, m))
+                .collect::<Result<_, _>>()?
+        };
+        for (&m, f) in unknown.iter().zip(ok) {
+            free[m] = Some(f);
+        }
+        for m in 0..near.len() {
+            if free[m] == Some(true) && improves(&tree, m) {
+                tree.reparent(near[m].1, new, cost_new + near[m].0);
             }
         }
         if is_goal {
