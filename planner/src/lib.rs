@@ -40,6 +40,7 @@ mod plan_error;
 mod planner;
 mod problem;
 pub mod scene;
+pub mod search;
 pub mod sqp;
 pub mod timed;
 pub mod timeopt;

@@ -7,6 +7,7 @@ use bomp_robots::Robot;
 use bomp_solvers::QpBackend;
 use serde::Serialize;
 
+use crate::search::{DurationSearch, Phase, Probe, SearchEnd};
 use crate::sqp::{LiftSeed, PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
 use crate::timeopt::t_step_lower_bound;
 use crate::warmstart::{LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter};
@@ -425,9 +426,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         }
 
         let lower = t_step_lower_bound(problem.start(), problem.goal(), self.robot.limits(), h);
-        let mut t = init.t_step.max(lower).min(settings.max_t_step);
         let mut seed = init.clone();
-        let mut infeasible_below = lower;
         let mut any_dynamic = false;
         // The least-colliding iterate at the last duration tried, for the report of a failure.
         let mut closest: Option<(f64, Trajectory)> = None;
@@ -447,83 +446,131 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 });
             }
         };
-        // 1. The first feasible duration, growing from the warm start's.
-        let first = loop {
-            let mut found = None;
-            let mut tried_dynamic = false;
-            // (0: the warm start, or the last iterate from it; 1, 2: the lift-first seeds, the
-            // first of them before the warm start with `LiftSeed::Before` unless the warm start
-            // is a prediction of the solution.)
-            let mut seeds: std::collections::VecDeque<(usize, Trajectory)> =
-                std::iter::once((0, seed.clone()))
-                    .chain(
-                        fallback
-                            .iter()
-                            .flatten()
-                            .cloned()
-                            .enumerate()
-                            .map(|(i, f)| (i + 1, f)),
-                    )
-                    .collect();
-            if settings.lift_seed == LiftSeed::Before && seeds.len() > 1 && !prediction {
-                seeds.swap(0, 1);
+        let retime = |traj: Trajectory| -> Trajectory {
+            if !settings.retime {
+                return traj;
             }
-            while let Some((which, s)) = seeds.pop_front() {
-                let s = s.retimed(t / s.t_step);
-                if tracing::enabled!(tracing::Level::DEBUG) {
-                    let d = sqp.model().dense_check(&s, 20, CLEARANCE_HORIZON)?;
-                    tracing::debug!(
-                        t_step = t,
-                        seed = which,
-                        worst = d.worst.map(|w| sqp.model().describe(&w)),
-                        "seed"
-                    );
-                }
-                match sqp.solve(t, &s, deadline, true)? {
-                    SqpOutcome::Feasible(traj) => {
-                        found = Some(traj);
-                        break;
+            let alpha = traj.limit_usage(self.robot.limits()).saturating_scale() * (1.0 + 1e-9);
+            if alpha < 1.0 && alpha > 0.0 {
+                traj.retimed(alpha)
+            } else {
+                traj
+            }
+        };
+        let search = DurationSearch {
+            lower,
+            max: settings.max_t_step,
+            growth: settings.growth,
+            tolerance: settings.time_tolerance,
+            optimal: settings.mode == SearchMode::Optimal,
+        };
+        let end = search.run(
+            init.t_step,
+            |traj: &Trajectory| traj.t_step,
+            |t, phase| match phase {
+                // 1. The first feasible duration, growing from the warm start's.
+                Phase::Grow => {
+                    let mut found = None;
+                    let mut tried_dynamic = false;
+                    // (0: the warm start, or the last iterate from it; 1, 2: the lift-first seeds, the
+                    // first of them before the warm start with `LiftSeed::Before` unless the warm start
+                    // is a prediction of the solution.)
+                    let mut seeds: std::collections::VecDeque<(usize, Trajectory)> =
+                        std::iter::once((0, seed.clone()))
+                            .chain(
+                                fallback
+                                    .iter()
+                                    .flatten()
+                                    .cloned()
+                                    .enumerate()
+                                    .map(|(i, f)| (i + 1, f)),
+                            )
+                            .collect();
+                    if settings.lift_seed == LiftSeed::Before && seeds.len() > 1 && !prediction {
+                        seeds.swap(0, 1);
                     }
-                    SqpOutcome::TimeLimit => {
-                        return Ok(finish(
-                            PlanStatus::TimeLimit,
-                            None,
-                            sqp.stats,
-                            metrics,
-                            None,
-                        ));
-                    }
-                    SqpOutcome::LimitsInfeasible => {}
-                    SqpOutcome::InCollision {
-                        last, min_margin, ..
-                    } => {
-                        tried_dynamic = true;
-                        if let Some(l) = last {
-                            if closest.as_ref().is_none_or(|(m, c)| {
-                                c.t_step < l.t_step || (c.t_step == l.t_step && *m < min_margin)
-                            }) {
-                                closest = Some((min_margin, l.clone()));
+                    while let Some((which, s)) = seeds.pop_front() {
+                        let s = s.retimed(t / s.t_step);
+                        if tracing::enabled!(tracing::Level::DEBUG) {
+                            let d = sqp.model().dense_check(&s, 20, CLEARANCE_HORIZON)?;
+                            tracing::debug!(
+                                t_step = t,
+                                seed = which,
+                                worst = d.worst.map(|w| sqp.model().describe(&w)),
+                                "seed"
+                            );
+                        }
+                        match sqp.solve(t, &s, deadline, true)? {
+                            SqpOutcome::Feasible(traj) => {
+                                found = Some(traj);
+                                break;
                             }
-                            if which == 0 {
-                                seed = l;
+                            SqpOutcome::TimeLimit => return Ok(Probe::Stop),
+                            SqpOutcome::LimitsInfeasible => {}
+                            SqpOutcome::InCollision {
+                                last, min_margin, ..
+                            } => {
+                                tried_dynamic = true;
+                                if let Some(l) = last {
+                                    if closest.as_ref().is_none_or(|(m, c)| {
+                                        c.t_step < l.t_step
+                                            || (c.t_step == l.t_step && *m < min_margin)
+                                    }) {
+                                        closest = Some((min_margin, l.clone()));
+                                    }
+                                    if which == 0 {
+                                        seed = l;
+                                    }
+                                }
                             }
                         }
+                        if which == 0 && fallback.is_none() && settings.lift_seed != LiftSeed::Off {
+                            // A prediction that failed at its first duration: now the lift seeds.
+                            let made = make_lift_seeds(sqp.model())?;
+                            seeds.extend(made.iter().cloned().enumerate().map(|(i, f)| (i + 1, f)));
+                            fallback = Some(made);
+                        }
                     }
+                    notify(t, found.is_some(), &mut metrics);
+                    any_dynamic |= tried_dynamic;
+                    Ok(match found {
+                        Some(traj) => Probe::Feasible(retime(traj)),
+                        None => Probe::Infeasible,
+                    })
                 }
-                if which == 0 && fallback.is_none() && settings.lift_seed != LiftSeed::Off {
-                    // A prediction that failed at its first duration: now the lift seeds.
-                    let made = make_lift_seeds(sqp.model())?;
-                    seeds.extend(made.iter().cloned().enumerate().map(|(i, f)| (i + 1, f)));
-                    fallback = Some(made);
+                // 2. Optimal mode: bisect between the infeasible bound and the best feasible
+                // duration.
+                Phase::Bisect { best } => {
+                    if Instant::now() >= deadline {
+                        return Ok(Probe::Stop);
+                    }
+                    let init = best.retimed(t / best.t_step);
+                    Ok(match sqp.solve(t, &init, deadline, true)? {
+                        SqpOutcome::Feasible(traj) => {
+                            notify(t, true, &mut metrics);
+                            Probe::Feasible(retime(traj))
+                        }
+                        SqpOutcome::TimeLimit => Probe::Stop,
+                        _ => {
+                            notify(t, false, &mut metrics);
+                            Probe::Infeasible
+                        }
+                    })
                 }
+            },
+        )?;
+        let mut best = match end {
+            SearchEnd::Found(best) => best,
+            SearchEnd::Stopped => {
+                return Ok(finish(
+                    PlanStatus::TimeLimit,
+                    None,
+                    sqp.stats,
+                    metrics,
+                    None,
+                ))
             }
-            notify(t, found.is_some(), &mut metrics);
-            if let Some(traj) = found {
-                break traj;
-            }
-            any_dynamic |= tried_dynamic;
-            infeasible_below = infeasible_below.max(t);
-            if t >= settings.max_t_step {
+            SearchEnd::Exhausted => {
                 let status = if any_dynamic {
                     PlanStatus::Infeasible
                 } else {
@@ -547,42 +594,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 r.detail = detail;
                 return Ok(r);
             }
-            t = (t * settings.growth).min(settings.max_t_step);
         };
-        let retime = |traj: Trajectory| -> Trajectory {
-            if !settings.retime {
-                return traj;
-            }
-            let alpha = traj.limit_usage(sqp_limits(&self.robot)).saturating_scale() * (1.0 + 1e-9);
-            if alpha < 1.0 && alpha > 0.0 {
-                traj.retimed(alpha)
-            } else {
-                traj
-            }
-        };
-        let mut best = retime(first);
-        // 2. Optimal mode: bisect between the infeasible bound and the best feasible duration.
-        if settings.mode == SearchMode::Optimal {
-            let mut lo = infeasible_below.min(best.t_step);
-            while best.t_step - lo > settings.time_tolerance && Instant::now() < deadline {
-                let mid = 0.5 * (lo + best.t_step);
-                let init = best.retimed(mid / best.t_step);
-                match sqp.solve(mid, &init, deadline, true)? {
-                    SqpOutcome::Feasible(traj) => {
-                        notify(mid, true, &mut metrics);
-                        let cand = retime(traj);
-                        if cand.t_step < best.t_step {
-                            best = cand;
-                        }
-                    }
-                    SqpOutcome::TimeLimit => break,
-                    _ => {
-                        notify(mid, false, &mut metrics);
-                        lo = mid;
-                    }
-                }
-            }
-        }
         // The end conditions to rounding (the QP meets them to its tolerance only); kept only if
         // the change is that small and the limits still hold.
         if let Some(c) = best.rest_end_corrected(problem.goal()) {
@@ -668,8 +680,4 @@ fn lift_seed_for<R: Robot, E: CollisionEnv + ?Sized>(
         return Ok(LiftWarmStart { lift, ..pitching });
     }
     Ok(fixed)
-}
-
-fn sqp_limits<R: Robot>(r: &R) -> &bomp_robots::JointLimits {
-    r.limits()
 }
