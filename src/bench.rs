@@ -289,7 +289,7 @@ pub fn run_method(
         | Method::BompRuckig => {
             let problem = pick
                 .problem(robot)
-                .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+                .map_err(|e| BompError::plan("problem", e))?;
             let ps = match method {
                 Method::BompT160 => PlannerSettings {
                     retime: false,
@@ -326,7 +326,7 @@ pub fn run_method(
                     );
                     planner
                         .plan(&problem)
-                        .map_err(|e| BompError::invalid("plan", e.to_string()))?
+                        .map_err(|e| BompError::plan("plan", e))?
                 }};
             }
             let report = match settings.backend {
@@ -364,7 +364,7 @@ pub fn run_method(
             let mut us = UodSettings::default();
             us.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
             let r = up_over_down(robot, &pick.env, pick, &us)
-                .map_err(|e| BompError::invalid("up-over-down", e.to_string()))?;
+                .map_err(|e| BompError::baseline("up-over-down", e))?;
             let compute = started.elapsed().as_secs_f64();
             out.push(record(
                 0,
@@ -388,7 +388,7 @@ pub fn run_method(
                 rs.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
                 let started = Instant::now();
                 let r = rrt_star(robot, &pick.env, pick, &rs)
-                    .map_err(|e| BompError::invalid("rrt*", e.to_string()))?;
+                    .map_err(|e| BompError::baseline("rrt*", e))?;
                 let compute = started.elapsed().as_secs_f64();
                 out.push(record(
                     seed + 1,

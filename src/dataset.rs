@@ -307,7 +307,7 @@ pub fn make_record(
     };
     let problem = pick
         .problem(&cell.robot)
-        .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+        .map_err(|e| BompError::plan("problem", e))?;
     let ps = BoxModel::Cuboid.planner_settings(PlannerSettings {
         mode: SearchMode::Optimal,
         ..PlannerSettings::default()
@@ -322,7 +322,7 @@ pub fn make_record(
     .with_warm_starter(Box::new(crate::warmstart::LinearWarmStart::default()));
     let report = planner
         .plan(&problem)
-        .map_err(|e| BompError::invalid("plan", e.to_string()))?;
+        .map_err(|e| BompError::plan("plan", e))?;
     let Some(traj) = report.trajectory else {
         return Ok(Outcome::Skipped(report.status.as_str().into()));
     };

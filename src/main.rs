@@ -17,7 +17,7 @@ fn main() -> ExitCode {
     match bomp::cli::run(cli, &mut out) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", bomp::error_chain(&e));
             ExitCode::from(e.exit_code())
         }
     }

@@ -887,7 +887,7 @@ fn plan_prepared(
             let mut us = UodSettings::default();
             us.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
             let r = up_over_down(&cell.robot, &pick.env, &pick, &us)
-                .map_err(|e| BompError::invalid("up-over-down", e.to_string()))?;
+                .map_err(|e| BompError::baseline("up-over-down", e))?;
             match r.trajectory {
                 Some(t) if r.is_solved() => Ok(Ok((Box::new(pick), Planned::Uod(Box::new(t))))),
                 _ => Ok(Err(Failure {

@@ -287,7 +287,7 @@ impl ScenePlanner {
     pub fn plan_pick(&self, pick: Pick) -> Result<ScenePlan, BompError> {
         let problem = pick
             .problem(&self.cell.robot)
-            .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+            .map_err(|e| BompError::plan("problem", e))?;
         let report = self.plan_problem(pick.env.clone(), &problem)?;
         Ok(ScenePlan {
             pick,
@@ -350,7 +350,7 @@ impl ScenePlanner {
         }
         planner
             .plan(problem)
-            .map_err(|e| BompError::invalid("plan", e.to_string()))
+            .map_err(|e| BompError::plan("plan", e))
     }
 
     /// A problem without a scene file: from `start` to `goal` (rad), in the workcell's bin with
@@ -382,7 +382,7 @@ impl ScenePlanner {
         };
         let env = CapsuleHeightMapEnv::for_bin(map.clone(), bin, &ps.capsule_model)
             .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
-        let invalid = |e: crate::PlanError| BompError::invalid("problem", e.to_string());
+        let invalid = |e: crate::PlanError| BompError::plan("problem", e);
         let mut capsules = self.cell.spec.tool.capsules();
         let mut boxes = Vec::new();
         if let Some(g) = &grasped {

@@ -626,3 +626,72 @@ fn the_ruckig_start_scales_the_jerk_limited_bound() {
         assert!(b.warm_start(&req).is_err(), "factor {bad}");
     }
 }
+
+/// A backend that rejects every problem, as a solver library might.
+struct Rejecting;
+impl QpBackend for Rejecting {
+    type Settings = ();
+    fn new(_: ()) -> Self {
+        Rejecting
+    }
+    fn name(&self) -> &'static str {
+        "rejecting"
+    }
+    fn capabilities(&self) -> bomp_solvers::Capabilities {
+        ClarabelBackend::new(planner_clarabel_settings()).capabilities()
+    }
+    fn set_time_limit(&mut self, _: Option<std::time::Duration>) {}
+    fn setup(&mut self, _: &bomp_solvers::QpProblem) -> Result<(), bomp_solvers::QpError> {
+        Err(bomp_solvers::QpError::Backend {
+            message: "rejecting: the problem is not convex".into(),
+        })
+    }
+    fn update_values(
+        &mut self,
+        _: &bomp_solvers::QpUpdate<'_>,
+    ) -> Result<(), bomp_solvers::QpError> {
+        Err(bomp_solvers::QpError::NotSetUp)
+    }
+    fn warm_start(&mut self, _: &[f64], _: Option<&[f64]>) -> Result<(), bomp_solvers::QpError> {
+        Err(bomp_solvers::QpError::NotSetUp)
+    }
+    fn solve(&mut self) -> Result<bomp_solvers::QpOutcome, bomp_solvers::QpError> {
+        Err(bomp_solvers::QpError::NotSetUp)
+    }
+}
+
+/// A backend's error reaches the caller as the source of the planner's error, and of the
+/// application's error above it, and the printed chain names every level.
+#[test]
+fn backend_errors_are_the_source_of_plan_errors() {
+    let robot = Ur5::default();
+    let start = vec![0.0, -1.9, 1.9, -1.57, -1.57, 0.0];
+    let goal = vec![1.0, -1.5, 1.5, -1.57, -1.57, 0.0];
+    let problem = PlanningProblem::new(&robot, start, goal, Tool::default().capsules()).unwrap();
+    let settings = PlannerSettings {
+        mode: SearchMode::Optimal,
+        ..PlannerSettings::default()
+    };
+    let err = Planner::new(robot, FreeSpace, Rejecting)
+        .with_settings(settings)
+        .plan(&problem)
+        .unwrap_err();
+    let source = std::error::Error::source(&err).expect("a source");
+    assert_eq!(
+        source.downcast_ref::<bomp_solvers::QpError>(),
+        Some(&bomp_solvers::QpError::Backend {
+            message: "rejecting: the problem is not convex".into()
+        })
+    );
+    let app = bomp::BompError::plan("plan", err);
+    assert_eq!(app.exit_code(), 5);
+    let chain = bomp::error_chain(&app);
+    assert_eq!(
+        chain.lines().collect::<Vec<_>>(),
+        [
+            "the planner failed (plan)",
+            "  caused by: the QP backend failed",
+            "  caused by: QP backend error: rejecting: the problem is not convex",
+        ]
+    );
+}

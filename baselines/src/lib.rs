@@ -56,12 +56,27 @@ pub enum BaselineError {
         /// What is wrong and what is expected.
         message: String,
     },
-    /// A robot or collision query failed on a configuration the baseline produced (a NaN
-    /// appeared; a bug or a broken robot model).
+    /// A computation of the baseline itself failed (a NaN appeared; a bug).
     #[error("numerical failure in a baseline: {message}")]
     Numerical {
         /// What failed.
         message: String,
+    },
+    /// A robot query failed on a configuration the baseline produced; the robot's error is the
+    /// [`source`](std::error::Error::source).
+    #[error("a robot query failed in a baseline")]
+    Robot {
+        /// The robot's error.
+        #[source]
+        source: RobotError,
+    },
+    /// The planner's collision model failed on a configuration the baseline produced; its error
+    /// is the [`source`](std::error::Error::source).
+    #[error("the collision model failed in a baseline")]
+    Model {
+        /// The model's error.
+        #[source]
+        source: bomp_planner::PlanError,
     },
     /// The jerk-limited time parameterization (rsruckig) rejected a segment.
     #[error("the jerk-limited time parameterization failed: {message}")]
@@ -87,14 +102,14 @@ impl BaselineError {
 }
 
 impl From<RobotError> for BaselineError {
-    fn from(e: RobotError) -> Self {
-        BaselineError::numerical(e)
+    fn from(source: RobotError) -> Self {
+        BaselineError::Robot { source }
     }
 }
 
 impl From<bomp_planner::PlanError> for BaselineError {
-    fn from(e: bomp_planner::PlanError) -> Self {
-        BaselineError::numerical(e)
+    fn from(source: bomp_planner::PlanError) -> Self {
+        BaselineError::Model { source }
     }
 }
 

@@ -53,6 +53,26 @@ pub enum BompError {
         /// The failed checks, comma-separated.
         failed: String,
     },
+    /// The planner rejected the problem or failed (its [`PlanError`](crate::PlanError) is the
+    /// [`source`](std::error::Error::source)).
+    #[error("the planner failed ({what})")]
+    Plan {
+        /// What was being done (`"plan"`, `"problem"`, …).
+        what: String,
+        /// The planner's error.
+        #[source]
+        source: crate::PlanError,
+    },
+    /// A baseline rejected its input or failed (its error is the
+    /// [`source`](std::error::Error::source)).
+    #[error("baseline {what} failed")]
+    Baseline {
+        /// Which baseline (`"up-over-down"`, `"rrt*"`).
+        what: String,
+        /// The baseline's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
+    },
     /// The robot layer rejected the input.
     #[error(transparent)]
     Robot(#[from] bomp_robots::RobotError),
@@ -67,7 +87,7 @@ impl BompError {
         match self {
             BompError::Io { .. } => 3,
             BompError::Parse { .. } => 4,
-            BompError::Invalid { .. } => 5,
+            BompError::Invalid { .. } | BompError::Plan { .. } | BompError::Baseline { .. } => 5,
             BompError::Robot(bomp_robots::RobotError::Unreachable { .. }) => 6,
             BompError::Robot(_) => 5,
             BompError::NoPick { .. } => 7,
@@ -80,6 +100,25 @@ impl BompError {
                     P::ImageSize(_) | P::NoValidDepth(_) | P::Settings(_) => 5,
                 }
             }
+        }
+    }
+
+    /// A [`BompError::Plan`]: `what` was being done when the planner returned `source`.
+    pub fn plan(what: impl Into<String>, source: crate::PlanError) -> Self {
+        BompError::Plan {
+            what: what.into(),
+            source,
+        }
+    }
+
+    /// A [`BompError::Baseline`]: baseline `what` returned `source`.
+    pub fn baseline(
+        what: impl Into<String>,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        BompError::Baseline {
+            what: what.into(),
+            source: Box::new(source),
         }
     }
 

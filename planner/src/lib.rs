@@ -51,7 +51,7 @@ pub mod warmstart;
 mod workcell;
 
 pub use error::BompError;
-pub use plan_error::PlanError;
+pub use plan_error::{error_chain, PlanError};
 pub use planner::{
     planner_clarabel_settings, planner_riccati_settings, PlanMetrics, PlanReport, PlanStatus,
     Planner, Progress, Trial, CLEARANCE_HORIZON, CLEARANCE_SAMPLES_PER_SEGMENT,

@@ -14,29 +14,42 @@ pub enum PlanError {
         /// What is wrong.
         message: String,
     },
-    /// The QP layer rejected a problem the planner built (a bug or a broken backend).
-    #[error("the QP backend failed: {message}")]
+    /// The QP layer rejected a problem the planner built (a bug or a broken backend); the
+    /// backend's own error is the [`source`](std::error::Error::source).
+    #[error("the QP backend failed")]
     Qp {
-        /// The backend's message.
-        message: String,
+        /// The backend's error.
+        #[source]
+        source: bomp_solvers::QpError,
     },
-    /// A robot query failed during optimization (a NaN appeared in an iterate).
-    #[error("numerical failure during optimization: {message}")]
+    /// A robot query failed during optimization (a NaN appeared in an iterate); the robot's
+    /// error is the [`source`](std::error::Error::source).
+    #[error("numerical failure during optimization")]
     Numerical {
-        /// What failed.
-        message: String,
+        /// The robot's error.
+        #[source]
+        source: bomp_robots::RobotError,
     },
 }
 
 impl PlanError {
-    pub(crate) fn qp(e: bomp_solvers::QpError) -> Self {
-        PlanError::Qp {
-            message: e.to_string(),
-        }
+    pub(crate) fn qp(source: bomp_solvers::QpError) -> Self {
+        PlanError::Qp { source }
     }
-    pub(crate) fn numerical(e: bomp_robots::RobotError) -> Self {
-        PlanError::Numerical {
-            message: e.to_string(),
-        }
+    pub(crate) fn numerical(source: bomp_robots::RobotError) -> Self {
+        PlanError::Numerical { source }
     }
+}
+
+/// `error` and its chain of sources, one per line after the first (`caused by: …`), for
+/// messages to people: how the CLI prints an error.
+pub fn error_chain(error: &dyn std::error::Error) -> String {
+    let mut out = error.to_string();
+    let mut source = error.source();
+    while let Some(e) = source {
+        out.push_str("\n  caused by: ");
+        out.push_str(&e.to_string());
+        source = e.source();
+    }
+    out
 }

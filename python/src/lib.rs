@@ -49,8 +49,12 @@ create_exception!(
 /// The Python exception for a library error.
 fn py_err(e: bomp::BompError) -> PyErr {
     use bomp::BompError as E;
-    let msg = e.to_string();
+    let msg = bomp::error_chain(&e);
     match e {
+        E::Plan {
+            source: bomp::PlanError::Invalid { .. },
+            ..
+        } => InputError::new_err(msg),
         E::Robot(bomp_robots::RobotError::Unreachable { .. })
         | E::NoPick { .. }
         | E::NotSolved { .. } => PlanError::new_err(msg),

@@ -67,7 +67,7 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     w(out, format!("grasp     box {} at [{:.3}, {:.3}, {:.3}], normal [{:.2}, {:.2}, {:.2}], {} cells carved", g.box_index.unwrap_or(0), g.suction_point[0], g.suction_point[1], g.suction_point[2], g.normal[0], g.normal[1], g.normal[2], pick.carved.len()))?;
     let problem = pick
         .problem(&cell.robot)
-        .map_err(|e| BompError::invalid("problem", e.to_string()))?;
+        .map_err(|e| BompError::plan("problem", e))?;
     let mut planner = warm.install(
         Planner::new(
             cell.robot.clone(),
@@ -78,7 +78,7 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     );
     let report = planner
         .plan(&problem)
-        .map_err(|e| BompError::invalid("plan", e.to_string()))?;
+        .map_err(|e| BompError::plan("plan", e))?;
     let m = &report.metrics;
     w(out, format!("status    {}", report.status.as_str()))?;
     if let Some(d) = &report.detail {
