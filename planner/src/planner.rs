@@ -100,6 +100,12 @@ pub struct PlanMetrics {
     pub qp_s: f64,
     /// Time linearizing collisions, s.
     pub collision_s: f64,
+    /// How exactly the QP backend met the dynamics: the largest violation of the dynamics and
+    /// start-state equalities by the QP's own variables, over every QP solution turned into a
+    /// trajectory, rad (scaled units, [`Layout::dynamics_residual`](crate::sqp::Layout::dynamics_residual);
+    /// 0 when no QP was solved). Trajectories are rebuilt from the jerks, so they satisfy the
+    /// dynamics exactly whatever this is.
+    pub qp_dynamics_residual: f64,
     /// Durations tried, in order.
     pub trials: Vec<Trial>,
     /// Smallest distance between the (uninflated) robot shapes and the environment over the
@@ -243,6 +249,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         b.qp_setups += a.qp_setups;
         b.qp_s += a.qp_s;
         b.collision_s += a.collision_s;
+        b.qp_dynamics_residual = b.qp_dynamics_residual.max(a.qp_dynamics_residual);
         b.trials.splice(0..0, a.trials);
         b.warm_start = a.warm_start;
         b.fallback = Some(name);
@@ -330,6 +337,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             metrics.qp_setups = stats.qp_setups;
             metrics.qp_s = stats.qp_time;
             metrics.collision_s = stats.collision_time;
+            metrics.qp_dynamics_residual = stats.max_dynamics_residual;
             metrics.min_clearance = min_clearance;
             PlanReport {
                 status,

@@ -438,7 +438,7 @@ pub fn collision_checks(
 }
 
 fn plan_err(e: crate::PlanError) -> BompError {
-    BompError::invalid("collision model", e.to_string())
+    BompError::plan("collision model", e)
 }
 
 /// Verifies any timed trajectory (a baseline's) by sampling every `period` s: position, velocity

@@ -34,6 +34,10 @@ pub struct SqpStats {
     pub qp_time: f64,
     /// Time linearizing collisions, s.
     pub collision_time: f64,
+    /// The largest [`Layout::dynamics_residual`] of a QP solution the SQP turned into a
+    /// trajectory (scaled units, rad; 0 when none): how exactly the backend met the dynamics
+    /// equalities before the trajectory was rebuilt from its jerks.
+    pub max_dynamics_residual: f64,
 }
 
 impl std::ops::AddAssign for SqpStats {
@@ -43,6 +47,7 @@ impl std::ops::AddAssign for SqpStats {
         self.qp_setups += o.qp_setups;
         self.qp_time += o.qp_time;
         self.collision_time += o.collision_time;
+        self.max_dynamics_residual = self.max_dynamics_residual.max(o.max_dynamics_residual);
     }
 }
 
@@ -223,7 +228,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
 
     /// The trajectory of the jerks in `x` (unscaled: j = ĵ / h³), integrated exactly from the
     /// start state.
-    fn unpack(&self, x: &[f64], dt: f64) -> Trajectory {
+    fn unpack(&mut self, x: &[f64], dt: f64) -> Trajectory {
+        let residual = self.layout.dynamics_residual(x, self.problem.start());
+        self.stats.max_dynamics_residual = self.stats.max_dynamics_residual.max(residual);
         let l = &self.layout;
         let s3 = dt * dt * dt;
         let j = (0..l.h)
@@ -286,7 +293,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         }
         if !self.set_up {
             let (qp, p_map, a_map) = l
-                .build(dt, weight, &grads, lo, hi, &mut self.triplets)
+                .build(weight, &grads, lo, hi, &mut self.triplets)
                 .map_err(PlanError::qp)?;
             self.a_values = qp.a().nzval.clone();
             self.p_values = qp.p().nzval.clone();
@@ -297,11 +304,11 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             self.set_up = true;
             return Ok(());
         }
-        l.a_triplets(dt, &grads, &mut self.triplets);
+        l.a_triplets(&grads, &mut self.triplets);
         for (k, &(_, _, v)) in self.triplets.iter().enumerate() {
             self.a_values[self.a_map[k]] = v;
         }
-        for (k, (_, w)) in l.p_diagonal(dt).into_iter().enumerate() {
+        for (k, (_, w)) in l.p_diagonal().into_iter().enumerate() {
             self.p_values[self.p_map[k]] = w;
         }
         let update = QpUpdate {
