@@ -4,7 +4,7 @@
 //! `cargo run --release --example custom_warm_starter`
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
-use bomp::warmstart::{WarmStart, WarmStartRequest, WarmStarter};
+use bomp::warmstart::{ClearingLift, FallbackChain, WarmStart, WarmStartRequest, WarmStarter};
 use bomp::{planner_clarabel_settings, PlanError, Planner, Trajectory, Workcell};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
@@ -67,10 +67,15 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         pick.env,
         ClarabelBackend::new(planner_clarabel_settings()),
     )
-    .with_warm_starter(Box::new(ViaPoint {
-        raise: 0.3,
-        t_step: 0.12,
-    }));
+    // The via point first; where it fails at a duration, the planner's clearing lift (a
+    // `FallbackChain` chooses the fallback seeds; a plain starter gets the planner's default).
+    .with_warm_starter(Box::new(FallbackChain::new(
+        Box::new(ViaPoint {
+            raise: 0.3,
+            t_step: 0.12,
+        }),
+        vec![Box::new(ClearingLift::planner_default())],
+    )));
     let report = planner.plan(&problem)?;
     println!(
         "warm start {}: status {:?}, tried {:?}",

@@ -703,3 +703,65 @@ fn backend_errors_are_the_source_of_plan_errors() {
         ]
     );
 }
+
+/// The clearing lift rises in 5 cm steps until the oracle says clear (top and line to the
+/// goal), then 5 cm more; without an oracle it is the default lift; a chain's fallbacks replace
+/// the planner's, and a plain starter leaves them to the planner.
+#[test]
+fn fallback_chains_and_the_clearing_lift() {
+    use bomp::warmstart::{
+        ClearingLift, FallbackChain, LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter,
+    };
+    let robot = Ur5::new();
+    let q0 = vec![0.3, -1.2, 1.6, -1.97, -1.57, 0.0];
+    let z = |q: &[f64]| robot.tip_pose(q).unwrap().translation.vector.z;
+    let goal = LiftWarmStart::default()
+        .lifted(&robot, robot.limits(), &q0, 0.3)
+        .unwrap();
+    let z0 = z(&q0);
+    let calls = std::cell::Cell::new(0);
+    let clear = |q: &[f64]| -> Result<bool, bomp::PlanError> {
+        calls.set(calls.get() + 1);
+        Ok(z(q) >= z0 + 0.149)
+    };
+    let req = WarmStartRequest::new(&q0, &goal, 16, robot.limits(), &robot);
+    let with_oracle = WarmStartRequest {
+        clear: Some(&clear),
+        t_step: Some(0.2),
+        ..req
+    };
+    let lifting = ClearingLift::planner_default();
+    let lift = lifting.lift_for(&with_oracle, 0.2).unwrap();
+    // 3 steps reach z0 + 0.15: clear; plus the margin
+    assert!((lift.lift - 0.2).abs() < 1e-12, "{}", lift.lift);
+    assert!(lift.keep_orientation && lift.t_step == 0.2);
+    assert!(calls.get() > 1);
+    let seeds = lifting.warm_starts(&with_oracle).unwrap();
+    assert_eq!(seeds.len(), 2);
+    assert!(seeds.iter().all(|s| s.trajectory.t_step == 0.2));
+    // (the two differ only for lifts above the default 0.4 m, which take more knots)
+    for s in &seeds {
+        assert_eq!(s.trajectory.q_at(0), &q0[..]);
+        assert!((z(s.trajectory.q_at(7)) - z0 - 0.2).abs() < 0.01);
+    }
+    // no oracle: the default 0.4 m lift at the starter's own duration
+    let plain = lifting.lift_for(&req, 0.16).unwrap();
+    assert_eq!(plain.lift, LiftWarmStart::default().lift);
+    // chains: their fallbacks, in order; a plain starter has none of its own
+    let slow = LinearWarmStart { t_step: 0.3 };
+    let chain = FallbackChain::new(
+        Box::new(LinearWarmStart::default()),
+        vec![Box::new(slow), Box::new(LinearWarmStart { t_step: 0.2 })],
+    );
+    assert_eq!(chain.name(), "linear");
+    let fallbacks = chain.fallback_seeds(&req).unwrap().unwrap();
+    assert_eq!(fallbacks.len(), 2);
+    assert_eq!(fallbacks[0], slow.warm_start(&req).unwrap());
+    assert_eq!(fallbacks[1].trajectory.t_step, 0.2);
+    assert_eq!(
+        LinearWarmStart::default().fallback_seeds(&req).unwrap(),
+        None
+    );
+    let none = FallbackChain::new(Box::new(LinearWarmStart::default()), vec![]);
+    assert_eq!(none.fallback_seeds(&req).unwrap(), Some(vec![]));
+}

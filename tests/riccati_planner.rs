@@ -30,9 +30,7 @@ fn layout_qp(dt: f64, trust: f64, start: &[f64], goal: &[f64], grad_scale: f64) 
     layout.bounds(
         &limits, start, goal, &x_ref, trust, dt, false, &rhs, &mut l, &mut u,
     );
-    let (qp, _, _) = layout
-        .build(1000.0, &grads, l, u, &mut Vec::new())
-        .unwrap();
+    let (qp, _, _) = layout.build(1000.0, &grads, l, u, &mut Vec::new()).unwrap();
     assert!(
         qp.stages().is_some(),
         "the layout attaches its staged description"

@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::search::{DurationSearch, Phase, Probe, SearchEnd};
 use crate::sqp::{LiftSeed, PlannerSettings, SearchMode, Sqp, SqpOutcome, SqpStats};
 use crate::timeopt::t_step_lower_bound;
-use crate::warmstart::{LiftWarmStart, LinearWarmStart, WarmStartRequest, WarmStarter};
+use crate::warmstart::{FallbackChain, LinearWarmStart, WarmStartRequest, WarmStarter};
 use crate::{PlanError, PlanningProblem, Trajectory};
 
 /// Clarabel settings for the planner's QPs: the library defaults except `max_iter = 50` and no
@@ -393,23 +393,29 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
         // The lift-first seeds. After a prediction they are made only when it fails at its
         // first duration (finding the clearing lift costs a few milliseconds).
         let prediction = warm_starter.is_prediction();
+        // The fallback seeds: the warm starter's own (a `FallbackChain`), else the default
+        // lift-first seeds; they get collision queries against the model and the warm start's
+        // duration.
         let make_lift_seeds = |model: &crate::sqp::CollisionModel<'_, R, E>| {
-            let lift = lift_seed_for(model, init.t_step, problem.start(), problem.goal())?;
-            tracing::debug!(
-                lift = lift.lift,
-                keep_orientation = lift.keep_orientation,
-                "lift-first seed"
-            );
-            // Two splits of the knots: at most half lifting (more segments for the move to the
-            // goal), and, tried last, at most three quarters (a straighter lift).
-            let long = LiftWarmStart {
-                max_lift_fraction: 0.75,
-                ..lift
+            let clear = |q: &[f64]| -> Result<bool, PlanError> {
+                Ok(model.config_contacts(q, model.activation)?.is_empty())
             };
-            Ok::<_, PlanError>(vec![
-                lift.warm_start(&req)?.trajectory,
-                long.warm_start(&req)?.trajectory,
-            ])
+            let request = WarmStartRequest {
+                clear: Some(&clear),
+                t_step: Some(init.t_step),
+                ..req
+            };
+            let seeds = match warm_starter.fallback_seeds(&request)? {
+                Some(seeds) => seeds,
+                None => {
+                    let mut seeds = Vec::new();
+                    for f in FallbackChain::default_fallbacks() {
+                        seeds.extend(f.warm_starts(&request)?);
+                    }
+                    seeds
+                }
+            };
+            Ok::<_, PlanError>(seeds.into_iter().map(|w| w.trajectory).collect::<Vec<_>>())
         };
         let mut fallback = if settings.lift_seed != LiftSeed::Off && !prediction {
             Some(make_lift_seeds(sqp.model())?)
@@ -628,64 +634,4 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             Some(clearance),
         ))
     }
-}
-
-/// How high the lift-first seed raises the tip: the lowest lift (in 5 cm steps, up to 1 m) at
-/// which every shape is farther than the activation distance from everything, both at the top
-/// and along the straight joint-space line from there to the goal (20 samples), plus 5 cm; so
-/// the seed's move to the goal passes above the bin's walls. `None` when no lift clears (e.g. a
-/// lift at a fixed orientation that leaves the arm's reach near the far wall).
-fn clearing_lift<R: Robot, E: CollisionEnv + ?Sized>(
-    model: &crate::sqp::CollisionModel<'_, R, E>,
-    seed: &LiftWarmStart,
-    q0: &[f64],
-    goal: &[f64],
-) -> Result<Option<f64>, PlanError> {
-    const STEP: f64 = 0.05;
-    const SAMPLES: usize = 20;
-    let limits = model.robot.limits();
-    let mut q = q0.to_vec();
-    let mut p = vec![0.0; q0.len()];
-    let clear = |q: &[f64]| -> Result<bool, PlanError> {
-        Ok(model.config_contacts(q, model.activation)?.is_empty())
-    };
-    'lift: for k in 1..=20 {
-        q = seed.lifted(model.robot, limits, &q, STEP)?;
-        for i in 0..=SAMPLES {
-            let s = i as f64 / SAMPLES as f64;
-            for ((p, a), b) in p.iter_mut().zip(&q).zip(goal) {
-                *p = a + s * (b - a);
-            }
-            if !clear(&p)? {
-                continue 'lift;
-            }
-        }
-        return Ok(Some(k as f64 * STEP + STEP));
-    }
-    Ok(None)
-}
-
-/// The lift-first seed's parameters: the clearing lift at a fixed orientation, else with the
-/// wrist free to pitch, else the default 0.4 m at a fixed orientation.
-fn lift_seed_for<R: Robot, E: CollisionEnv + ?Sized>(
-    model: &crate::sqp::CollisionModel<'_, R, E>,
-    t_step: f64,
-    q0: &[f64],
-    goal: &[f64],
-) -> Result<LiftWarmStart, PlanError> {
-    let fixed = LiftWarmStart {
-        t_step,
-        ..LiftWarmStart::default()
-    };
-    if let Some(lift) = clearing_lift(model, &fixed, q0, goal)? {
-        return Ok(LiftWarmStart { lift, ..fixed });
-    }
-    let pitching = LiftWarmStart {
-        keep_orientation: false,
-        ..fixed
-    };
-    if let Some(lift) = clearing_lift(model, &pitching, q0, goal)? {
-        return Ok(LiftWarmStart { lift, ..pitching });
-    }
-    Ok(fixed)
 }

@@ -28,13 +28,14 @@ pub enum SearchMode {
     Optimal,
 }
 
-/// Where the lift-first seed ([`LiftWarmStart`](crate::warmstart::LiftWarmStart): the tip
-/// straight up until the box clears the bin, then to the goal) goes among the seeds the SQP is
-/// run from at each duration.
+/// Where the fallback seeds go among the seeds the SQP is run from at each duration: by default
+/// the lift-first seeds ([`ClearingLift`](crate::warmstart::ClearingLift): the tip straight up
+/// until the box clears the bin, then to the goal), or those of a
+/// [`FallbackChain`](crate::warmstart::FallbackChain) given as the warm starter.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum LiftSeed {
-    /// Only the warm start (the paper's pure cold start).
+    /// Only the warm start, no fallback seeds (the paper's pure cold start).
     Off,
     /// After the warm start, when the SQP from it fails at a duration: for warm starters that
     /// are usually better than a lift (a learned one).

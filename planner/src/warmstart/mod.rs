@@ -6,8 +6,11 @@ use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 use crate::{PlanError, Trajectory};
 
+mod chain;
 #[cfg(feature = "learned")]
 pub mod learned;
+
+pub use chain::{ClearingLift, FallbackChain};
 #[cfg(feature = "learned")]
 pub use learned::LearnedWarmStart;
 
@@ -160,6 +163,11 @@ impl WarmStartKind {
     }
 }
 
+/// Whether a configuration (rad) is farther than the planner's activation distance from every
+/// obstacle, for every shape of the robot and the grasped box (an error for a failing robot
+/// query).
+pub type ClearanceOracle<'a> = &'a dyn Fn(&[f64]) -> Result<bool, PlanError>;
+
 /// What a warm starter is told about the problem.
 #[derive(Clone, Copy)]
 pub struct WarmStartRequest<'a> {
@@ -182,6 +190,12 @@ pub struct WarmStartRequest<'a> {
     pub inflation: f64,
     /// Whether the grasped box is modelled as its cuboid (else by capsules, the paper's model).
     pub cuboid: bool,
+    /// Collision queries against the planner's model, when the planner offers them (it does
+    /// when it asks for fallback seeds; [`ClearingLift`] uses them).
+    pub clear: Option<ClearanceOracle<'a>>,
+    /// The duration the seeds should have, s, when the caller has one (fallback seeds take the
+    /// warm start's); else each starter's own.
+    pub t_step: Option<f64>,
 }
 
 impl<'a> WarmStartRequest<'a> {
@@ -204,6 +218,8 @@ impl<'a> WarmStartRequest<'a> {
             grasped: None,
             inflation: 0.0,
             cuboid: true,
+            clear: None,
+            t_step: None,
         }
     }
 }
@@ -225,6 +241,20 @@ pub trait WarmStarter: Send + Sync {
     /// guess: the planner then tries it before its lift-first seeds (default: false).
     fn is_prediction(&self) -> bool {
         false
+    }
+    /// Every seed this starter proposes, best first (default: its one warm start).
+    fn warm_starts(&self, request: &WarmStartRequest<'_>) -> Result<Vec<WarmStart>, PlanError> {
+        Ok(vec![self.warm_start(request)?])
+    }
+    /// The seeds the planner tries after this starter's at a duration where it fails. `None`
+    /// (the default) leaves them to the planner ([`FallbackChain::default_fallbacks`], switched
+    /// by [`PlannerSettings::lift_seed`](crate::PlannerSettings::lift_seed)); a
+    /// [`FallbackChain`] gives its own, `Some(vec![])` none.
+    fn fallback_seeds(
+        &self,
+        _request: &WarmStartRequest<'_>,
+    ) -> Result<Option<Vec<WarmStart>>, PlanError> {
+        Ok(None)
     }
 }
 
