@@ -233,7 +233,7 @@ pub fn run_method(
                 boxes: &pick.boxes,
                 box_model: pick.box_model,
                 grasped_box: grasped,
-                inflation: PlannerSettings::default().inflation,
+                inflation: crate::PAPER.inflation,
                 images,
             };
             let report = verify_timed(

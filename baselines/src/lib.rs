@@ -31,6 +31,7 @@ use thiserror::Error;
 
 use bomp_planner::sqp::CollisionModel;
 pub use bomp_planner::timed::{max_jerk_fd, TimedState, TimedTrajectory};
+use bomp_planner::PAPER;
 
 mod nearest;
 pub mod rrt;
@@ -226,12 +227,12 @@ pub struct CollisionSettings {
 impl Default for CollisionSettings {
     fn default() -> Self {
         Self {
-            inflation: 0.01,
-            tolerance: 0.01,
+            inflation: PAPER.inflation,
+            tolerance: PAPER.acceptance_tolerance,
             report_horizon: 0.02,
-            separation_tolerance: 0.001,
+            separation_tolerance: PAPER.separation_tolerance,
             start_contacts: true,
-            max_start_penetration: 0.05,
+            max_start_penetration: PAPER.max_start_penetration,
         }
     }
 }

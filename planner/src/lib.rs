@@ -36,6 +36,7 @@
 
 mod error;
 pub mod io;
+pub mod paper;
 mod plan_error;
 mod planner;
 mod problem;
@@ -51,6 +52,7 @@ pub mod warmstart;
 mod workcell;
 
 pub use error::BompError;
+pub use paper::{PaperParameters, PAPER};
 pub use plan_error::{error_chain, PlanError};
 pub use planner::{
     planner_clarabel_settings, planner_riccati_settings, PlanMetrics, PlanReport, PlanStatus,

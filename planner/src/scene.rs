@@ -567,11 +567,11 @@ pub struct PickSettings {
 impl Default for PickSettings {
     fn default() -> Self {
         Self {
-            rows: 30,
-            cols: 40,
+            rows: crate::PAPER.grid.0,
+            cols: crate::PAPER.grid.1,
             capsule_model: CapsuleModelSettings::default(),
-            inflation: 0.01,
-            tolerance: 0.01,
+            inflation: crate::PAPER.inflation,
+            tolerance: crate::PAPER.acceptance_tolerance,
             box_model: BoxModel::Cuboid,
             carve_tolerance: bomp_environments::DEFAULT_CARVE_TOLERANCE,
             scene_tolerance: 0.005,
@@ -933,7 +933,7 @@ impl Scene {
                 let count = 1 + (rng.next_u64() % layers.max(1) as u64) as usize;
                 let mut z = bin.floor_z();
                 for _ in 0..count {
-                    let mut size = PAPER_BOX_SIZES[(rng.next_u64() % 4) as usize];
+                    let mut size = crate::PAPER.box_sizes[(rng.next_u64() % 4) as usize];
                     // the long side along y (the cells are longer in y)
                     size.swap(0, 1);
                     if size[0] > cx - 0.01 || size[1] > cy - 0.01 {

@@ -61,7 +61,7 @@ pub struct BoxesSpec {
 impl Default for BoxesSpec {
     fn default() -> Self {
         BoxesSpec {
-            sizes: bomp_environments::PAPER_BOX_SIZES.to_vec(),
+            sizes: crate::PAPER.box_sizes.to_vec(),
         }
     }
 }

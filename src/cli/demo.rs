@@ -207,8 +207,13 @@ fn from_camera(
         .map(|&d| bomp_environments::depth_to_mm(d))
         .collect();
     let cell = std::sync::Arc::new(cell);
-    let cs =
-        crate::perception::scene_from_camera(&cell, depth_mm.clone(), Some(&frame.rgb), 30, 40)?;
+    let cs = crate::perception::scene_from_camera(
+        &cell,
+        depth_mm.clone(),
+        Some(&frame.rgb),
+        crate::PAPER.grid.0,
+        crate::PAPER.grid.1,
+    )?;
     let t = &cs.perceived.detection.target;
     let check =
         crate::perception::check_detection(truth, &frame.instances, camera.width, &cs.perceived)?;

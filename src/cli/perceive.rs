@@ -312,7 +312,13 @@ fn evaluate_one(
         truth_own_plan: None,
     };
     let t0 = std::time::Instant::now();
-    let cam = scene_from_camera(cell, depth, rgb.as_deref(), 30, 40);
+    let cam = scene_from_camera(
+        cell,
+        depth,
+        rgb.as_deref(),
+        crate::PAPER.grid.0,
+        crate::PAPER.grid.1,
+    );
     rec.perceive_s = Some(t0.elapsed().as_secs_f64());
     let cam = match cam {
         Ok(c) => c,

@@ -193,7 +193,13 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         }
         (None, Some(depth)) => {
             let (d, rgb) = crate::perception::read_frame(&cell, depth, args.rgb.as_deref())?;
-            let cs = crate::perception::scene_from_camera(&cell, d, rgb.as_deref(), 30, 40)?;
+            let cs = crate::perception::scene_from_camera(
+                &cell,
+                d,
+                rgb.as_deref(),
+                crate::PAPER.grid.0,
+                crate::PAPER.grid.1,
+            )?;
             let t = &cs.perceived.detection.target;
             w(
                 out,
