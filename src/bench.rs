@@ -110,8 +110,8 @@ impl Method {
 pub struct BenchRecord {
     /// Scene file name.
     pub scene: String,
-    /// Method.
-    pub method: Method,
+    /// The method's name ([`BenchMethod::name`]).
+    pub method: String,
     /// Seed (RRT*) or 0.
     pub seed: u64,
     /// The method's own status.
@@ -139,8 +139,6 @@ pub struct BenchRecord {
 /// Settings of a benchmark run.
 #[derive(Clone, Debug)]
 pub struct BenchSettings {
-    /// Methods to run.
-    pub methods: Vec<Method>,
     /// Seeds for the sampling-based planners (default: 3, as in the paper).
     pub seeds: u64,
     /// Verification sampling period for sampled trajectories, s (default: 0.002).
@@ -164,7 +162,6 @@ pub struct BenchSettings {
 impl Default for BenchSettings {
     fn default() -> Self {
         Self {
-            methods: Method::ALL.to_vec(),
             seeds: 3,
             verify_period: 0.002,
             box_model: BoxModel::Cuboid,
@@ -203,9 +200,60 @@ pub fn scene_files(dir: &Path) -> Result<Vec<PathBuf>, BompError> {
     Ok(files)
 }
 
-/// Runs `method` on one prepared pick (`images`: the scene's frame when carving used it).
+/// A row of the benchmark: anything that plans a prepared pick. The built-in rows are the
+/// [`Method`]s; a new baseline implements this trait and is passed to [`bench_scenes`] (or
+/// registered in [`Method::parse`]'s list for the CLI). [`run_method`] verifies what it returns
+/// the same way for every method, on the planner's model and on the exact boxes.
+pub trait BenchMethod: Send + Sync {
+    /// The row's name (`"bomp"`, `"rrt-1s"`), also the `method` of its records.
+    fn name(&self) -> &str;
+    /// Why it cannot run in this build, if it cannot (its row then says so).
+    fn unavailable(&self) -> Option<&'static str> {
+        None
+    }
+    /// The seeds to run on each scene: `[0]` (the default) for a deterministic method,
+    /// `1..=settings.seeds` for a sampling-based one.
+    fn seeds(&self, _settings: &BenchSettings) -> Vec<u64> {
+        vec![0]
+    }
+    /// Checks the setup before any scene is planned (a model file that does not load).
+    fn check(&self, _settings: &BenchSettings) -> Result<(), BompError> {
+        Ok(())
+    }
+    /// One run on `input.pick` with `seed`.
+    fn run(&self, input: &MethodInput<'_>, seed: u64) -> Result<MethodRun, BompError>;
+}
+
+/// What a [`BenchMethod`] is given: one prepared pick.
+pub struct MethodInput<'a> {
+    /// The pick (start, goal, environment, shapes, box model).
+    pub pick: &'a Pick,
+    /// The workcell (the robot).
+    pub cell: &'a LoadedWorkcell,
+    /// The run's settings.
+    pub settings: &'a BenchSettings,
+}
+
+/// What one run of a [`BenchMethod`] produced (verified afterwards by [`run_method`]).
+pub struct MethodRun {
+    /// The method's own status.
+    pub status: String,
+    /// Whether the method reports success (its trajectory is then verified).
+    pub solved: bool,
+    /// Compute time, s.
+    pub compute_s: f64,
+    /// The motion, when there is one.
+    pub trajectory: Option<Box<dyn crate::baselines::TimedTrajectory>>,
+    /// Its largest jerk, rad/s³, when the method knows it.
+    pub max_jerk: Option<f64>,
+    /// The plan fell back to another warm start.
+    pub fallback: bool,
+}
+
+/// Runs `method` on one prepared pick, once per seed, and verifies each result
+/// (`images`: the scene's frame when carving used it).
 pub fn run_method(
-    method: Method,
+    method: &dyn BenchMethod,
     scene_name: &str,
     scene: &Scene,
     pick: &Pick,
@@ -218,16 +266,17 @@ pub fn run_method(
     let bound = crate::timeopt::rest_to_rest_bound(&pick.start, &pick.goal, lim);
     let vs = VerifySettings::default();
     let grasped = pick.grasp.box_index;
+    let input = MethodInput {
+        pick,
+        cell,
+        settings,
+    };
     let mut out = Vec::new();
-    let record = |seed: u64,
-                  status: String,
-                  solved: bool,
-                  compute_s: f64,
-                  traj: Option<&dyn crate::baselines::TimedTrajectory>,
-                  max_jerk: Option<f64>|
-     -> Result<BenchRecord, BompError> {
+    for seed in method.seeds(settings) {
+        let run = method.run(&input, seed)?;
+        let traj = run.trajectory.as_deref();
         let (mut success, mut exact_ok, mut failed) = (false, false, Vec::new());
-        if let (true, Some(t)) = (solved, traj) {
+        if let (true, Some(t)) = (run.solved, traj) {
             let input = CollisionInput {
                 capsules: &pick.capsules,
                 boxes: &pick.boxes,
@@ -264,124 +313,147 @@ pub fn run_method(
         }
         let execution_s = traj.map(|t| t.duration());
         let jmax = lim.jerk.iter().copied().fold(f64::INFINITY, f64::min);
-        Ok(BenchRecord {
+        out.push(BenchRecord {
             scene: scene_name.to_string(),
-            method,
+            method: method.name().to_string(),
             seed,
-            status,
+            status: run.status,
             success,
             exact_ok,
-            compute_s,
+            compute_s: run.compute_s,
             execution_s,
-            max_jerk,
-            jerk_limited: max_jerk.map(|j| j <= jmax * (1.0 + 1e-6)),
+            max_jerk: run.max_jerk,
+            jerk_limited: run.max_jerk.map(|j| j <= jmax * (1.0 + 1e-6)),
             time_ratio: execution_s.filter(|_| bound > 0.0).map(|e| e / bound),
             failed_checks: failed,
-            fallback: false,
-        })
-    };
-    match method {
-        Method::Bomp
-        | Method::BompNh
-        | Method::BompFf
-        | Method::BompT160
-        | Method::BompCold
-        | Method::BompRuckig => {
-            let problem = pick
-                .problem(robot)
-                .map_err(|e| BompError::plan("problem", e))?;
-            let ps = match method {
-                Method::BompT160 => PlannerSettings {
-                    retime: false,
-                    lift_seed: crate::sqp::LiftSeed::Off,
-                    ..PlannerSettings::default()
-                },
-                Method::BompCold => PlannerSettings {
-                    mode: SearchMode::Optimal,
-                    ..PlannerSettings::default()
-                },
-                Method::Bomp | Method::BompNh => {
-                    let ps = WarmStartKind::Learned.planner_settings(PlannerSettings::default());
-                    PlannerSettings {
-                        growth: settings.learned_growth.unwrap_or(ps.growth),
-                        min_round_improvement: settings
-                            .learned_round_improvement
-                            .unwrap_or(ps.min_round_improvement),
-                        ..ps
+            fallback: run.fallback,
+        });
+    }
+    Ok(out)
+}
+
+impl BenchMethod for Method {
+    fn name(&self) -> &str {
+        Method::name(self)
+    }
+    fn unavailable(&self) -> Option<&'static str> {
+        Method::unavailable(self)
+    }
+    fn seeds(&self, settings: &BenchSettings) -> Vec<u64> {
+        match self {
+            Method::Rrt1s | Method::Rrt10s => (1..=settings.seeds.max(1)).collect(),
+            _ => vec![0],
+        }
+    }
+    fn check(&self, settings: &BenchSettings) -> Result<(), BompError> {
+        match self {
+            Method::Bomp => WarmStartKind::Learned
+                .build(settings.model.as_deref())
+                .map(|_| ()),
+            Method::BompNh => WarmStartKind::LearnedNh
+                .build(settings.nh_model.as_deref())
+                .map(|_| ()),
+            _ => Ok(()),
+        }
+    }
+    fn run(&self, input: &MethodInput<'_>, seed: u64) -> Result<MethodRun, BompError> {
+        let (pick, settings) = (input.pick, input.settings);
+        let robot = &input.cell.robot;
+        let method = *self;
+        match method {
+            Method::Bomp
+            | Method::BompNh
+            | Method::BompFf
+            | Method::BompT160
+            | Method::BompCold
+            | Method::BompRuckig => {
+                let problem = pick
+                    .problem(robot)
+                    .map_err(|e| BompError::plan("problem", e))?;
+                let ps = match method {
+                    Method::BompT160 => PlannerSettings {
+                        retime: false,
+                        lift_seed: crate::sqp::LiftSeed::Off,
+                        ..PlannerSettings::default()
+                    },
+                    Method::BompCold => PlannerSettings {
+                        mode: SearchMode::Optimal,
+                        ..PlannerSettings::default()
+                    },
+                    Method::Bomp | Method::BompNh => {
+                        let ps =
+                            WarmStartKind::Learned.planner_settings(PlannerSettings::default());
+                        PlannerSettings {
+                            growth: settings.learned_growth.unwrap_or(ps.growth),
+                            min_round_improvement: settings
+                                .learned_round_improvement
+                                .unwrap_or(ps.min_round_improvement),
+                            ..ps
+                        }
                     }
+                    _ => PlannerSettings::default(),
+                };
+                let ps = pick.box_model.planner_settings(ps);
+                let (kind, model) = match method {
+                    Method::Bomp => (WarmStartKind::Learned, settings.model.as_deref()),
+                    Method::BompNh => (WarmStartKind::LearnedNh, settings.nh_model.as_deref()),
+                    Method::BompRuckig => (WarmStartKind::Ruckig, None),
+                    _ => (WarmStartKind::Linear, None),
+                };
+                macro_rules! plan_with {
+                    ($backend:expr) => {{
+                        let mut planner = kind.build(model)?.install(
+                            Planner::new(robot.clone(), pick.env.clone(), $backend)
+                                .with_settings(ps),
+                        );
+                        planner
+                            .plan(&problem)
+                            .map_err(|e| BompError::plan("plan", e))?
+                    }};
                 }
-                _ => PlannerSettings::default(),
-            };
-            let ps = pick.box_model.planner_settings(ps);
-            let (kind, model) = match method {
-                Method::Bomp => (WarmStartKind::Learned, settings.model.as_deref()),
-                Method::BompNh => (WarmStartKind::LearnedNh, settings.nh_model.as_deref()),
-                Method::BompRuckig => (WarmStartKind::Ruckig, None),
-                _ => (WarmStartKind::Linear, None),
-            };
-            macro_rules! plan_with {
-                ($backend:expr) => {{
-                    let mut planner = kind.build(model)?.install(
-                        Planner::new(robot.clone(), pick.env.clone(), $backend).with_settings(ps),
-                    );
-                    planner
-                        .plan(&problem)
-                        .map_err(|e| BompError::plan("plan", e))?
-                }};
-            }
-            let report = match settings.backend {
-                BackendKind::Clarabel => plan_with!(bomp_solvers::ClarabelBackend::new(
-                    planner_clarabel_settings()
-                )),
-                BackendKind::Riccati => plan_with!(bomp_solvers::RiccatiBackend::new(
-                    crate::planner_riccati_settings()
-                )),
-                #[cfg(feature = "osqp")]
-                BackendKind::Osqp => {
-                    plan_with!(bomp_solvers::OsqpBackend::new(Default::default()))
-                }
-                #[cfg(not(feature = "osqp"))]
-                BackendKind::Osqp => return Err(BompError::invalid(
-                    "--backend",
-                    "this build has no osqp backend; rebuild with `--features osqp` (needs cmake)",
-                )),
-            };
-            let traj = report.trajectory.as_ref();
-            let max_jerk = traj.map(|t| t.j.iter().map(|j| j.abs()).fold(0.0, f64::max));
-            let mut r = record(
-                0,
-                report.status.as_str().to_string(),
-                report.status == PlanStatus::Solved,
-                report.metrics.compute_s,
-                traj.map(|t| t as &dyn crate::baselines::TimedTrajectory),
-                max_jerk,
-            )?;
-            r.fallback = report.metrics.fallback.is_some();
-            out.push(r);
-        }
-        Method::Uod => {
-            let started = Instant::now();
-            let mut us = UodSettings::default();
-            us.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
-            let r = up_over_down(robot, &pick.env, pick, &us)
-                .map_err(|e| BompError::baseline("up-over-down", e))?;
-            let compute = started.elapsed().as_secs_f64();
-            out.push(record(
-                0,
-                format!("{:?}", r.status),
-                r.is_solved(),
-                compute,
-                r.trajectory
+                let report = match settings.backend {
+                    BackendKind::Clarabel => plan_with!(bomp_solvers::ClarabelBackend::new(
+                        planner_clarabel_settings()
+                    )),
+                    BackendKind::Riccati => plan_with!(bomp_solvers::RiccatiBackend::new(
+                        crate::planner_riccati_settings()
+                    )),
+                    #[cfg(feature = "osqp")]
+                    BackendKind::Osqp => {
+                        plan_with!(bomp_solvers::OsqpBackend::new(Default::default()))
+                    }
+                    #[cfg(not(feature = "osqp"))]
+                    BackendKind::Osqp => return Err(BompError::invalid(
+                        "--backend",
+                        "this build has no osqp backend; rebuild with `--features osqp` (needs cmake)",
+                    )),
+                };
+                let traj = report.trajectory;
+                let max_jerk = traj
                     .as_ref()
-                    .map(|t| t as &dyn crate::baselines::TimedTrajectory),
-                r.max_jerk,
-            )?);
-        }
-        Method::Rrt1s | Method::Rrt10s => {
-            let budget = if method == Method::Rrt1s { 1.0 } else { 10.0 };
-            for seed in 0..settings.seeds.max(1) {
+                    .map(|t| t.j.iter().map(|j| j.abs()).fold(0.0, f64::max));
+                Ok(MethodRun {
+                    status: report.status.as_str().to_string(),
+                    solved: report.status == PlanStatus::Solved,
+                    compute_s: report.metrics.compute_s,
+                    trajectory: traj
+                        .map(|t| Box::new(t) as Box<dyn crate::baselines::TimedTrajectory>),
+                    max_jerk,
+                    fallback: report.metrics.fallback.is_some(),
+                })
+            }
+            Method::Uod => {
+                let started = Instant::now();
+                let mut us = UodSettings::default();
+                us.collision.start_contacts = pick.box_model == BoxModel::Cuboid;
+                let r = up_over_down(robot, &pick.env, pick, &us)
+                    .map_err(|e| BompError::baseline("up-over-down", e))?;
+                Ok(baseline_run(r, started))
+            }
+            Method::Rrt1s | Method::Rrt10s => {
+                let budget = if method == Method::Rrt1s { 1.0 } else { 10.0 };
                 let mut rs = RrtSettings {
-                    seed: seed + 1,
+                    seed,
                     time_budget: budget,
                     ..RrtSettings::default()
                 };
@@ -389,21 +461,25 @@ pub fn run_method(
                 let started = Instant::now();
                 let r = rrt_star(robot, &pick.env, pick, &rs)
                     .map_err(|e| BompError::baseline("rrt*", e))?;
-                let compute = started.elapsed().as_secs_f64();
-                out.push(record(
-                    seed + 1,
-                    format!("{:?}", r.status),
-                    r.is_solved(),
-                    compute,
-                    r.trajectory
-                        .as_ref()
-                        .map(|t| t as &dyn crate::baselines::TimedTrajectory),
-                    r.max_jerk,
-                )?);
+                Ok(baseline_run(r, started))
             }
         }
     }
-    Ok(out)
+}
+
+/// A baseline's result as a run (compute time from `started`).
+fn baseline_run(r: crate::baselines::BaselineResult, started: Instant) -> MethodRun {
+    let compute_s = started.elapsed().as_secs_f64();
+    MethodRun {
+        status: format!("{:?}", r.status),
+        solved: r.is_solved(),
+        compute_s,
+        max_jerk: r.max_jerk,
+        trajectory: r
+            .trajectory
+            .map(|t| Box::new(t) as Box<dyn crate::baselines::TimedTrajectory>),
+        fallback: false,
+    }
 }
 
 /// How one scene file was prepared for the benchmark.
@@ -470,25 +546,18 @@ pub fn load_pick(
 /// The records of `method` on a scene where no method can start ([`LoadedPick::Blocked`]), all
 /// with `status`.
 pub fn blocked_records(
-    method: Method,
+    method: &dyn BenchMethod,
     scene_name: &str,
-    seeds: u64,
+    settings: &BenchSettings,
     status: &str,
 ) -> Vec<BenchRecord> {
-    let n = if matches!(method, Method::Rrt1s | Method::Rrt10s) {
-        seeds.max(1)
-    } else {
-        1
-    };
-    (0..n)
-        .map(|k| BenchRecord {
+    method
+        .seeds(settings)
+        .into_iter()
+        .map(|seed| BenchRecord {
             scene: scene_name.to_string(),
-            method,
-            seed: if n > 1 || matches!(method, Method::Rrt1s | Method::Rrt10s) {
-                k + 1
-            } else {
-                0
-            },
+            method: method.name().to_string(),
+            seed,
             status: status.into(),
             success: false,
             exact_ok: false,
@@ -504,6 +573,72 @@ pub fn blocked_records(
             fallback: false,
         })
         .collect()
+}
+
+/// What [`bench_scenes`] made.
+#[derive(Clone, Debug, Default)]
+pub struct BenchRun {
+    /// Every record, scene by scene, method by method.
+    pub records: Vec<BenchRecord>,
+    /// Scenes counted as picks (a feasible grasp, or blocked: a failure of every method).
+    pub feasible: usize,
+    /// Scenes without a feasible grasp (excluded, as in the paper).
+    pub excluded: usize,
+}
+
+/// Runs every method on every scene file: checks each method's setup first, prepares each pick
+/// once, runs every method on it ([`run_method`], verified) or records a blocked scene as every
+/// method's failure. `on_record` sees each record as it is made (to stream them to a file),
+/// `on_scene` runs after each scene (a progress bar).
+pub fn bench_scenes(
+    files: &[PathBuf],
+    methods: &[&dyn BenchMethod],
+    cell: &LoadedWorkcell,
+    settings: &BenchSettings,
+    mut on_record: impl FnMut(&BenchRecord) -> Result<(), BompError>,
+    mut on_scene: impl FnMut(),
+) -> Result<BenchRun, BompError> {
+    for m in methods {
+        if m.unavailable().is_none() {
+            m.check(settings)?;
+        }
+    }
+    let mut run = BenchRun::default();
+    for f in files {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let loaded = load_pick(f, cell, settings.box_model)?;
+        if let LoadedPick::Blocked { why, .. } = &loaded {
+            tracing::warn!(scene = %name, "{why}");
+        }
+        if matches!(loaded, LoadedPick::NoGrasp) {
+            run.excluded += 1;
+        } else {
+            run.feasible += 1;
+            for &m in methods {
+                let records = match &loaded {
+                    _ if m.unavailable().is_some() => Vec::new(),
+                    LoadedPick::Ready {
+                        scene,
+                        pick,
+                        images,
+                    } => run_method(m, &name, scene, pick, images.as_ref(), cell, settings)?,
+                    LoadedPick::Blocked { status, .. } => {
+                        blocked_records(m, &name, settings, status)
+                    }
+                    LoadedPick::NoGrasp => Vec::new(),
+                };
+                for r in records {
+                    on_record(&r)?;
+                    run.records.push(r);
+                }
+            }
+        }
+        on_scene();
+    }
+    Ok(run)
 }
 
 fn mean_std(xs: &[f64]) -> Option<(f64, f64)> {
@@ -533,7 +668,7 @@ fn status_kind(status: &str) -> String {
 /// The Markdown table in the paper's layout, plus the columns the paper lacks.
 pub fn markdown_table(
     records: &[BenchRecord],
-    methods: &[Method],
+    methods: &[&dyn BenchMethod],
     scenes: usize,
     excluded: usize,
 ) -> String {
@@ -553,7 +688,7 @@ pub fn markdown_table(
             ));
             continue;
         }
-        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m).collect();
+        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m.name()).collect();
         if rs.is_empty() {
             continue;
         }
@@ -595,7 +730,7 @@ pub fn markdown_table(
         "\nStatuses (runs per status; `success` needs `solved` and every verification check):\n\n",
     );
     for &m in methods {
-        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m).collect();
+        let rs: Vec<&BenchRecord> = records.iter().filter(|r| r.method == m.name()).collect();
         if rs.is_empty() {
             continue;
         }

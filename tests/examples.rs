@@ -12,6 +12,9 @@ mod custom_warm_starter;
 #[path = "../examples/custom_urdf_robot.rs"]
 mod custom_urdf_robot;
 
+#[path = "../examples/custom_bench_method.rs"]
+mod custom_bench_method;
+
 // (Its `main` parses the command line; the test calls `run`.)
 #[cfg(feature = "learned")]
 #[allow(dead_code)]
@@ -42,4 +45,9 @@ fn custom_warm_starter_runs() {
 #[test]
 fn custom_urdf_robot_runs() {
     custom_urdf_robot::main().unwrap();
+}
+
+#[test]
+fn custom_bench_method_runs() {
+    custom_bench_method::main().unwrap();
 }

@@ -4,10 +4,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 
 use super::{progress, write_atomic, WorkcellArg};
-use crate::bench::{
-    blocked_records, load_pick, markdown_table, run_method, scene_files, BenchSettings, LoadedPick,
-    Method,
-};
+use crate::bench::{bench_scenes, markdown_table, scene_files, BenchSettings, Method};
 use crate::scene::BoxModel;
 use crate::{BompError, Workcell};
 
@@ -69,30 +66,12 @@ pub(super) fn run(
         .split(',')
         .map(|m| Method::parse(m.trim()))
         .collect::<Result<_, _>>()?;
-    // A wrong model file fails here, before any scene is planned.
-    for (m, kind, model) in [
-        (
-            Method::Bomp,
-            crate::warmstart::WarmStartKind::Learned,
-            &args.model,
-        ),
-        (
-            Method::BompNh,
-            crate::warmstart::WarmStartKind::LearnedNh,
-            &args.nh_model,
-        ),
-    ] {
-        if methods.contains(&m) {
-            kind.build(model.as_deref())?;
-        }
-    }
     let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
     let mut files = scene_files(&args.scenes)?;
     if let Some(n) = args.limit {
         files.truncate(n);
     }
     let settings = BenchSettings {
-        methods: methods.clone(),
         seeds: args.seeds,
         box_model: BoxModel::from(args.box_model),
         model: args.model.clone(),
@@ -111,52 +90,31 @@ pub(super) fn run(
         None => None,
     };
     let bar = progress(files.len() as u64, quiet, "bench");
-    let (mut records, mut feasible, mut excluded) = (Vec::new(), 0usize, 0usize);
-    for f in &files {
-        let name = f
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let loaded = load_pick(f, &cell, settings.box_model)?;
-        if let LoadedPick::Blocked { why, .. } = &loaded {
-            tracing::warn!(scene = %name, "{why}");
-        }
-        match loaded {
-            LoadedPick::NoGrasp => excluded += 1,
-            other => {
-                feasible += 1;
-                for &m in &methods {
-                    let rs = match &other {
-                        LoadedPick::Ready {
-                            scene,
-                            pick,
-                            images,
-                        } => run_method(m, &name, scene, pick, images.as_ref(), &cell, &settings)?,
-                        _ if m.unavailable().is_some() => Vec::new(),
-                        LoadedPick::Blocked { status, .. } => {
-                            blocked_records(m, &name, settings.seeds, status)
-                        }
-                        LoadedPick::NoGrasp => Vec::new(),
-                    };
-                    for r in rs {
-                        if let (Some(file), Some(p)) = (lines.as_mut(), &args.out) {
-                            let text = serde_json::to_string(&r)
-                                .map_err(|e| BompError::invalid("record", e.to_string()))?;
-                            writeln!(file, "{text}").map_err(|source| BompError::Io {
-                                action: "write",
-                                path: p.clone(),
-                                source,
-                            })?;
-                        }
-                        records.push(r);
-                    }
-                }
+    let rows: Vec<&dyn crate::bench::BenchMethod> = methods
+        .iter()
+        .map(|m| m as &dyn crate::bench::BenchMethod)
+        .collect();
+    let run = bench_scenes(
+        &files,
+        &rows,
+        &cell,
+        &settings,
+        |r| {
+            if let (Some(file), Some(p)) = (lines.as_mut(), &args.out) {
+                let text = serde_json::to_string(r)
+                    .map_err(|e| BompError::invalid("record", e.to_string()))?;
+                writeln!(file, "{text}").map_err(|source| BompError::Io {
+                    action: "write",
+                    path: p.clone(),
+                    source,
+                })?;
             }
-        }
-        bar.inc(1);
-    }
+            Ok(())
+        },
+        || bar.inc(1),
+    )?;
     bar.finish_and_clear();
-    let mut table = markdown_table(&records, &methods, feasible, excluded);
+    let mut table = markdown_table(&run.records, &rows, run.feasible, run.excluded);
     table.push_str(&format!("\nBox model: {}.\n", settings.box_model.as_str()));
     write!(out, "{table}").map_err(|source| BompError::Io {
         action: "write",
