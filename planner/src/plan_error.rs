@@ -42,13 +42,17 @@ impl PlanError {
 }
 
 /// `error` and its chain of sources, one per line after the first (`caused by: …`), for
-/// messages to people: how the CLI prints an error.
+/// messages to people: how the CLI prints an error. A source whose text the message already
+/// shows (an I/O error naming its operating-system reason) is not repeated.
 pub fn error_chain(error: &dyn std::error::Error) -> String {
     let mut out = error.to_string();
     let mut source = error.source();
     while let Some(e) = source {
-        out.push_str("\n  caused by: ");
-        out.push_str(&e.to_string());
+        let text = e.to_string();
+        if !out.contains(&text) {
+            out.push_str("\n  caused by: ");
+            out.push_str(&text);
+        }
         source = e.source();
     }
     out
