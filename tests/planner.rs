@@ -273,7 +273,7 @@ fn every_status_is_reachable() {
         velocity: vec![0.05; 6],
         ..JointLimits::ur5()
     };
-    let robot = bomp_robots::LoadedRobot::Ur5(Ur5::with_limits(slow).unwrap());
+    let robot = bomp_robots::LoadedRobot::new(Ur5::with_limits(slow).unwrap());
     assert_eq!(
         plan(
             pick.start.clone(),

@@ -948,10 +948,7 @@ fn ik<'py>(
     let n = cell.robot.dof();
     let elbow_up: Vec<Option<bool>> = solutions
         .iter()
-        .map(|s| match &cell.robot {
-            bomp_robots::LoadedRobot::Ur5(r) => r.is_elbow_up(s).ok(),
-            _ => None,
-        })
+        .map(|s| cell.robot.arm().elbow_up(s))
         .collect();
     let preferred = cell.robot.solve_preferred(&pose, &cell.reference_q).ok();
     let d = PyDict::new(py);

@@ -9,15 +9,162 @@ use crate::{
     DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError, SerialChain, Ur5,
 };
 
-/// Which kinematic model a workcell uses.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RobotKind {
-    /// The built-in UR5 with closed-form inverse kinematics (default).
-    #[default]
-    Ur5,
-    /// Any serial arm from a URDF file, with damped-least-squares inverse kinematics.
-    Urdf,
+/// The name of a workcell's kinematic model (`model = "ur5"`): a key of an [`ArmRegistry`].
+/// The built-in names are `"ur5"` (the UR5 with closed-form inverse kinematics, the default)
+/// and `"urdf"` (any serial arm from a URDF file, with damped-least-squares inverse kinematics).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct RobotKind(pub String);
+
+impl RobotKind {
+    /// `"ur5"`.
+    pub fn ur5() -> Self {
+        Self("ur5".into())
+    }
+    /// `"urdf"`.
+    pub fn urdf() -> Self {
+        Self("urdf".into())
+    }
+    /// The name.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl Default for RobotKind {
+    fn default() -> Self {
+        Self::ur5()
+    }
+}
+
+/// An arm a workcell can name: its kinematics, inverse kinematics, and what bin picking asks of
+/// them. Implement it (and register a loader in an [`ArmRegistry`]) to plan with a new arm.
+pub trait Arm: Robot + InverseKinematics + Send + Sync + std::fmt::Debug {
+    /// The solution bin picking prefers near `reference` (default: the nearest one; the UR5:
+    /// the nearest elbow-up one).
+    fn solve_preferred(
+        &self,
+        pose_world_tip: &Isometry3<f64>,
+        reference: &[f64],
+    ) -> Result<Vec<f64>, RobotError> {
+        self.solve_nearest(pose_world_tip, reference)
+    }
+    /// The posture inverse kinematics prefers when the workcell names none, rad (default: all
+    /// zeros; the UR5: [`UR5_REFERENCE_Q`]).
+    fn default_reference(&self) -> Vec<f64> {
+        vec![0.0; self.dof()]
+    }
+    /// Whether `q` is elbow-up, for arms with that notion (default: `None`).
+    fn elbow_up(&self, _q: &[f64]) -> Option<bool> {
+        None
+    }
+    /// A boxed copy (a [`LoadedRobot`] is `Clone`).
+    fn clone_arm(&self) -> Box<dyn Arm>;
+}
+
+impl Arm for Ur5 {
+    fn solve_preferred(
+        &self,
+        pose_world_tip: &Isometry3<f64>,
+        reference: &[f64],
+    ) -> Result<Vec<f64>, RobotError> {
+        self.solve_elbow_up_nearest(pose_world_tip, reference)
+    }
+    fn default_reference(&self) -> Vec<f64> {
+        UR5_REFERENCE_Q.to_vec()
+    }
+    fn elbow_up(&self, q: &[f64]) -> Option<bool> {
+        self.is_elbow_up(q).ok()
+    }
+    fn clone_arm(&self) -> Box<dyn Arm> {
+        Box::new(self.clone())
+    }
+}
+
+impl Arm for DlsIk {
+    fn clone_arm(&self) -> Box<dyn Arm> {
+        Box::new(self.clone())
+    }
+}
+
+/// Builds an arm from the `[robot]` section (`base_dir`: the workcell file's folder).
+pub type ArmLoader = fn(&RobotSpec, &Path) -> Result<Box<dyn Arm>, RobotError>;
+
+/// The model names a workcell may use and how each becomes an arm. The default knows `"ur5"`
+/// and `"urdf"`; [`ArmRegistry::register`] adds one (or replaces one of the same name).
+#[derive(Clone)]
+pub struct ArmRegistry {
+    loaders: Vec<(String, ArmLoader)>,
+}
+
+impl Default for ArmRegistry {
+    fn default() -> Self {
+        Self {
+            loaders: vec![("ur5".into(), load_ur5), ("urdf".into(), load_urdf)],
+        }
+    }
+}
+
+impl ArmRegistry {
+    /// Adds `name` (replacing a loader of the same name).
+    pub fn register(&mut self, name: impl Into<String>, loader: ArmLoader) -> &mut Self {
+        let name = name.into();
+        self.loaders.retain(|(n, _)| *n != name);
+        self.loaders.push((name, loader));
+        self
+    }
+
+    /// The registered names, in order.
+    pub fn names(&self) -> Vec<&str> {
+        self.loaders.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// Builds the arm `spec.model` names.
+    pub fn load(&self, spec: &RobotSpec, base_dir: &Path) -> Result<Box<dyn Arm>, RobotError> {
+        let Some((_, loader)) = self.loaders.iter().find(|(n, _)| *n == spec.model.0) else {
+            return Err(RobotError::Config {
+                message: format!(
+                    "unknown robot.model '{}'; known models: {}",
+                    spec.model.0,
+                    self.names().join(", ")
+                ),
+            });
+        };
+        loader(spec, base_dir)
+    }
+}
+
+fn load_ur5(spec: &RobotSpec, _base_dir: &Path) -> Result<Box<dyn Arm>, RobotError> {
+    if spec.urdf.is_some() {
+        return Err(RobotError::Config {
+            message:
+                "robot.urdf is set but robot.model = \"ur5\"; set model = \"urdf\" to load a URDF"
+                    .into(),
+        });
+    }
+    if spec.base_link != "base_link" || spec.tip_link != "tool0" {
+        return Err(RobotError::Config {
+            message: "the built-in UR5 runs from base_link to tool0; use model = \"urdf\" for other links".into(),
+        });
+    }
+    Ok(Box::new(Ur5::with_limits(
+        spec.limits.apply(&JointLimits::ur5()),
+    )?))
+}
+
+fn load_urdf(spec: &RobotSpec, base_dir: &Path) -> Result<Box<dyn Arm>, RobotError> {
+    let Some(rel) = &spec.urdf else {
+        return Err(RobotError::Config {
+            message: "robot.model = \"urdf\" needs robot.urdf = \"path/to/robot.urdf\"".into(),
+        });
+    };
+    let path = base_dir.join(rel);
+    let chain = SerialChain::from_urdf_file(&path, &spec.base_link, &spec.tip_link)?;
+    let limits = spec.limits.apply(chain.limits());
+    Ok(Box::new(DlsIk::new(
+        chain.with_limits(limits)?,
+        DlsSettings::default(),
+    )))
 }
 
 /// Per-joint limit overrides; a missing field keeps the model's value.
@@ -72,7 +219,7 @@ pub struct RobotSpec {
 impl Default for RobotSpec {
     fn default() -> Self {
         Self {
-            model: RobotKind::Ur5,
+            model: RobotKind::ur5(),
             urdf: None,
             base_link: "base_link".into(),
             tip_link: "tool0".into(),
@@ -86,52 +233,33 @@ impl Default for RobotSpec {
 /// towards +x (the bin). Inverse kinematics picks the elbow-up solution nearest it.
 pub const UR5_REFERENCE_Q: [f64; 6] = [0.0, -1.9, 1.9, -1.57, -1.57, 0.0];
 
-/// A robot built from a [`RobotSpec`]: the one place where the model kind is matched.
-#[derive(Clone, Debug)]
-pub enum LoadedRobot {
-    /// The built-in UR5.
-    Ur5(Ur5),
-    /// A URDF chain with numerical inverse kinematics.
-    Urdf(DlsIk),
+/// A robot built from a [`RobotSpec`]: any [`Arm`], boxed.
+#[derive(Debug)]
+pub struct LoadedRobot(Box<dyn Arm>);
+
+impl Clone for LoadedRobot {
+    fn clone(&self) -> Self {
+        Self(self.0.clone_arm())
+    }
 }
 
 impl RobotSpec {
-    /// Builds the robot; relative URDF paths are resolved against `base_dir`.
+    /// Builds the robot with the built-in models ([`ArmRegistry::default`]); relative URDF paths
+    /// are resolved against `base_dir`. Returns it with its reference posture.
     pub fn load(&self, base_dir: &Path) -> Result<(LoadedRobot, Vec<f64>), RobotError> {
-        let robot = match self.model {
-            RobotKind::Ur5 => {
-                if self.urdf.is_some() {
-                    return Err(RobotError::Config {
-                        message: "robot.urdf is set but robot.model = \"ur5\"; set model = \"urdf\" to load a URDF".into(),
-                    });
-                }
-                if self.base_link != "base_link" || self.tip_link != "tool0" {
-                    return Err(RobotError::Config {
-                        message: "the built-in UR5 runs from base_link to tool0; use model = \"urdf\" for other links".into(),
-                    });
-                }
-                LoadedRobot::Ur5(Ur5::with_limits(self.limits.apply(&JointLimits::ur5()))?)
-            }
-            RobotKind::Urdf => {
-                let Some(rel) = &self.urdf else {
-                    return Err(RobotError::Config {
-                        message: "robot.model = \"urdf\" needs robot.urdf = \"path/to/robot.urdf\""
-                            .into(),
-                    });
-                };
-                let path = base_dir.join(rel);
-                let chain = SerialChain::from_urdf_file(&path, &self.base_link, &self.tip_link)?;
-                let limits = self.limits.apply(chain.limits());
-                LoadedRobot::Urdf(DlsIk::new(
-                    chain.with_limits(limits)?,
-                    DlsSettings::default(),
-                ))
-            }
-        };
-        let reference = match (&self.reference_q, &robot) {
-            (Some(q), _) => q.clone(),
-            (None, LoadedRobot::Ur5(_)) => UR5_REFERENCE_Q.to_vec(),
-            (None, LoadedRobot::Urdf(ik)) => vec![0.0; ik.chain().dof()],
+        self.load_with(&ArmRegistry::default(), base_dir)
+    }
+
+    /// [`RobotSpec::load`] with the models of `registry`.
+    pub fn load_with(
+        &self,
+        registry: &ArmRegistry,
+        base_dir: &Path,
+    ) -> Result<(LoadedRobot, Vec<f64>), RobotError> {
+        let robot = LoadedRobot(registry.load(self, base_dir)?);
+        let reference = match &self.reference_q {
+            Some(q) => q.clone(),
+            None => robot.0.default_reference(),
         };
         crate::robot::check_q(&reference, robot.dof()).map_err(|e| RobotError::Config {
             message: format!("robot.reference_q: {e}"),
@@ -141,24 +269,28 @@ impl RobotSpec {
 }
 
 impl LoadedRobot {
-    fn inner(&self) -> &dyn Robot {
-        match self {
-            LoadedRobot::Ur5(r) => r,
-            LoadedRobot::Urdf(ik) => ik.chain(),
-        }
+    /// `arm`, loaded.
+    pub fn new(arm: impl Arm + 'static) -> Self {
+        Self(Box::new(arm))
     }
 
-    /// The preferred inverse-kinematics solution: elbow-up nearest `reference` for the UR5,
-    /// nearest `reference` for a URDF arm.
+    /// The arm.
+    pub fn arm(&self) -> &dyn Arm {
+        self.0.as_ref()
+    }
+
+    fn inner(&self) -> &dyn Arm {
+        self.0.as_ref()
+    }
+
+    /// The preferred inverse-kinematics solution ([`Arm::solve_preferred`]): elbow-up nearest
+    /// `reference` for the UR5, nearest `reference` for a URDF arm.
     pub fn solve_preferred(
         &self,
         pose_world_tip: &Isometry3<f64>,
         reference: &[f64],
     ) -> Result<Vec<f64>, RobotError> {
-        match self {
-            LoadedRobot::Ur5(r) => r.solve_elbow_up_nearest(pose_world_tip, reference),
-            LoadedRobot::Urdf(ik) => ik.solve_nearest(pose_world_tip, reference),
-        }
+        self.0.solve_preferred(pose_world_tip, reference)
     }
 }
 
@@ -197,19 +329,13 @@ impl Robot for LoadedRobot {
 
 impl InverseKinematics for LoadedRobot {
     fn solve_all(&self, pose_world_tip: &Isometry3<f64>) -> Result<Vec<Vec<f64>>, RobotError> {
-        match self {
-            LoadedRobot::Ur5(r) => r.solve_all(pose_world_tip),
-            LoadedRobot::Urdf(ik) => ik.solve_all(pose_world_tip),
-        }
+        self.0.solve_all(pose_world_tip)
     }
     fn solve_nearest(
         &self,
         pose_world_tip: &Isometry3<f64>,
         reference: &[f64],
     ) -> Result<Vec<f64>, RobotError> {
-        match self {
-            LoadedRobot::Ur5(r) => r.solve_nearest(pose_world_tip, reference),
-            LoadedRobot::Urdf(ik) => ik.solve_nearest(pose_world_tip, reference),
-        }
+        self.0.solve_nearest(pose_world_tip, reference)
     }
 }

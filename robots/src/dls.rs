@@ -1,9 +1,9 @@
 //! Damped-least-squares inverse kinematics for any serial chain.
 
-use nalgebra::{DMatrix, DVector, Isometry3, Vector3};
+use nalgebra::{DMatrix, DVector, Isometry3, Point3, Vector3};
 
 use crate::robot::{check_pose, check_q};
-use crate::{InverseKinematics, Robot, RobotError, SerialChain};
+use crate::{InverseKinematics, JointLimits, Robot, RobotError, SerialChain};
 
 /// Settings of [`DlsIk`].
 #[derive(Clone, Debug, PartialEq)]
@@ -162,5 +162,45 @@ impl InverseKinematics for DlsIk {
             });
         }
         Ok(found)
+    }
+}
+
+/// A chain with its inverse kinematics is a robot: the chain's kinematics.
+impl Robot for DlsIk {
+    fn name(&self) -> &str {
+        self.chain.name()
+    }
+    fn dof(&self) -> usize {
+        self.chain.dof()
+    }
+    fn joint_names(&self) -> &[String] {
+        self.chain.joint_names()
+    }
+    fn link_names(&self) -> &[String] {
+        self.chain.link_names()
+    }
+    fn num_links(&self) -> usize {
+        self.chain.num_links()
+    }
+    fn tip_link(&self) -> usize {
+        self.chain.tip_link()
+    }
+    fn limits(&self) -> &JointLimits {
+        self.chain.limits()
+    }
+    fn link_poses(&self, q: &[f64], out: &mut [Isometry3<f64>]) -> Result<(), RobotError> {
+        self.chain.link_poses(q, out)
+    }
+    fn tip_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, RobotError> {
+        self.chain.tip_pose(q)
+    }
+    fn point_jacobian(
+        &self,
+        q: &[f64],
+        link: usize,
+        p: &Point3<f64>,
+        out: &mut [Vector3<f64>],
+    ) -> Result<(), RobotError> {
+        self.chain.point_jacobian(q, link, p, out)
     }
 }

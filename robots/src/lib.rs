@@ -39,7 +39,9 @@ mod tool;
 mod ur5;
 
 pub use chain::{SerialChain, DEFAULT_ACCELERATION, DEFAULT_JERK, DEFAULT_VELOCITY};
-pub use config::{LimitOverrides, LoadedRobot, RobotKind, RobotSpec, UR5_REFERENCE_Q};
+pub use config::{
+    Arm, ArmLoader, ArmRegistry, LimitOverrides, LoadedRobot, RobotKind, RobotSpec, UR5_REFERENCE_Q,
+};
 pub use dls::{DlsIk, DlsSettings};
 pub use error::RobotError;
 pub use limits::JointLimits;

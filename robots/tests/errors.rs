@@ -132,7 +132,7 @@ fn unreachable_pose_says_why() {
 #[test]
 fn robot_spec_errors() {
     let spec = RobotSpec {
-        model: RobotKind::Urdf,
+        model: RobotKind::urdf(),
         ..RobotSpec::default()
     };
     let err = spec.load(std::path::Path::new(".")).unwrap_err();
@@ -157,4 +157,33 @@ fn robot_spec_errors() {
         spec.load(std::path::Path::new(".")).unwrap_err(),
         RobotError::BadLimits { joint: 5, .. }
     ));
+}
+
+/// A workcell may name a model a registry knows; an unknown one names the known ones.
+#[test]
+fn models_come_from_a_registry() {
+    use bomp_robots::{Arm, ArmRegistry};
+    let spec: RobotSpec = toml::from_str("model = \"ur5-slow\"\n").unwrap();
+    let err = spec.load(std::path::Path::new(".")).unwrap_err();
+    assert!(
+        err.to_string().contains("unknown robot.model 'ur5-slow'")
+            && err.to_string().contains("ur5, urdf"),
+        "{err}"
+    );
+    fn slow(_: &RobotSpec, _: &std::path::Path) -> Result<Box<dyn Arm>, RobotError> {
+        let mut limits = bomp_robots::JointLimits::ur5();
+        limits.velocity = vec![0.5; 6];
+        Ok(Box::new(Ur5::with_limits(limits)?))
+    }
+    let mut registry = ArmRegistry::default();
+    registry.register("ur5-slow", slow);
+    assert_eq!(registry.names(), ["ur5", "urdf", "ur5-slow"]);
+    let (robot, reference) = spec
+        .load_with(&registry, std::path::Path::new("."))
+        .unwrap();
+    assert_eq!(robot.limits().velocity, vec![0.5; 6]);
+    // the UR5's own reference posture and elbow-up preference come with it
+    assert_eq!(reference, bomp_robots::UR5_REFERENCE_Q.to_vec());
+    assert_eq!(robot.arm().elbow_up(&reference), Some(true));
+    assert_eq!(robot.clone().dof(), 6);
 }

@@ -1,6 +1,6 @@
 //! `bomp ik --pose x,y,z,qx,qy,qz,qw`: every joint configuration that reaches a tip pose.
 
-use bomp_robots::{InverseKinematics, LoadedRobot};
+use bomp_robots::InverseKinematics;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use super::{parse_list, write_json, WorkcellArg};
@@ -50,10 +50,7 @@ pub(super) fn run(args: IkArgs, out: &mut dyn std::io::Write) -> Result<(), Bomp
     }
     let elbow_up: Vec<Option<bool>> = solutions
         .iter()
-        .map(|s| match &cell.robot {
-            LoadedRobot::Ur5(r) => r.is_elbow_up(s).ok(),
-            _ => None,
-        })
+        .map(|s| cell.robot.arm().elbow_up(s))
         .collect();
     let preferred = cell.robot.solve_preferred(&pose, &cell.reference_q).ok();
     write_json(
