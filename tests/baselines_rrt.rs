@@ -152,6 +152,8 @@ fn finds_a_path_over_a_wall_that_blocks_the_straight_line() {
     let d = details(&r);
     assert_eq!(d.iterations, 600);
     assert!(!d.stopped_by_time);
+    // RRT*, not RRT: new nodes rewire their neighbours
+    assert!(d.rewires > 10, "{} rewires", d.rewires);
     let (tree, path) = (d.tree_cost.unwrap(), d.path_length.unwrap());
     assert!(path <= tree + 1e-9, "shortcutting lengthened the path");
     assert!(path >= length(&f.start, &f.goal));

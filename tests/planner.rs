@@ -102,6 +102,23 @@ fn solved_free_space_plans_respect_dynamics_limits_and_time_bounds() {
                     prop_assert!((t.q_at(h)[i] - goal[i]).abs() < 1e-6);
                     prop_assert!(t.v_at(h)[i].abs() < 1e-6 && t.a_at(h)[i].abs() < 1e-6);
                 }
+                // the bisection brackets the optimum: the result is within the time tolerance
+                // of the largest duration found infeasible (or of the time bound)
+                let t_bound = t_step_lower_bound(&start, &goal, &limits, h);
+                let infeasible = report
+                    .metrics
+                    .trials
+                    .iter()
+                    .filter(|tr| !tr.feasible && tr.t_step < t.t_step)
+                    .map(|tr| tr.t_step)
+                    .fold(t_bound, f64::max);
+                prop_assert!(
+                    t.t_step - infeasible <= 0.005 + 1e-12,
+                    "t_step {} but {} was the largest infeasible duration below it ({:?})",
+                    t.t_step,
+                    infeasible,
+                    report.metrics.trials
+                );
                 let bound = t_step_lower_bound(&start, &goal, &limits, h) * h as f64;
                 prop_assert!(
                     t.duration() >= bound - 1e-9,

@@ -128,6 +128,8 @@ pub struct RrtDetails {
     pub iterations: usize,
     /// Nodes in the tree (the start included).
     pub nodes: usize,
+    /// Near nodes moved under a new node that reaches them more cheaply (RRT*'s rewiring).
+    pub rewires: usize,
     /// Whether the time budget (not the iteration cap) ended the growth.
     pub stopped_by_time: bool,
     /// Iteration at which the goal was first connected.
@@ -445,6 +447,7 @@ where
         for m in 0..near.len() {
             if free[m] == Some(true) && improves(&tree, m) {
                 tree.reparent(near[m].1, new, cost_new + near[m].0);
+                details.rewires += 1;
             }
         }
         if is_goal {
