@@ -118,13 +118,12 @@ impl Scan {
         Self { dof, q: Vec::new() }
     }
 
-    fn distances(&self, x: &[f64]) -> impl Iterator<Item = (f64, usize)> + '_ {
-        let x = x.to_vec();
+    fn distances<'a>(&'a self, x: &'a [f64]) -> impl Iterator<Item = (f64, usize)> + 'a {
         self.q
             .chunks_exact(self.dof)
             .enumerate()
             .map(move |(i, node)| {
-                let d: f64 = node.iter().zip(&x).map(|(a, b)| (a - b) * (a - b)).sum();
+                let d: f64 = node.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum();
                 (d, i)
             })
     }

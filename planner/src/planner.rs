@@ -407,13 +407,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             };
             let seeds = match warm_starter.fallback_seeds(&request)? {
                 Some(seeds) => seeds,
-                None => {
-                    let mut seeds = Vec::new();
-                    for f in FallbackChain::default_fallbacks() {
-                        seeds.extend(f.warm_starts(&request)?);
-                    }
-                    seeds
-                }
+                None => FallbackChain::seeds_of(&FallbackChain::default_fallbacks(), &request)?,
             };
             Ok::<_, PlanError>(seeds.into_iter().map(|w| w.trajectory).collect::<Vec<_>>())
         };

@@ -279,10 +279,6 @@ impl LoadedRobot {
         self.0.as_ref()
     }
 
-    fn inner(&self) -> &dyn Arm {
-        self.0.as_ref()
-    }
-
     /// The preferred inverse-kinematics solution ([`Arm::solve_preferred`]): elbow-up nearest
     /// `reference` for the UR5, nearest `reference` for a URDF arm.
     pub fn solve_preferred(
@@ -296,25 +292,25 @@ impl LoadedRobot {
 
 impl Robot for LoadedRobot {
     fn name(&self) -> &str {
-        self.inner().name()
+        self.arm().name()
     }
     fn dof(&self) -> usize {
-        self.inner().dof()
+        self.arm().dof()
     }
     fn joint_names(&self) -> &[String] {
-        self.inner().joint_names()
+        self.arm().joint_names()
     }
     fn link_names(&self) -> &[String] {
-        self.inner().link_names()
+        self.arm().link_names()
     }
     fn limits(&self) -> &JointLimits {
-        self.inner().limits()
+        self.arm().limits()
     }
     fn link_poses(&self, q: &[f64], out: &mut [Isometry3<f64>]) -> Result<(), RobotError> {
-        self.inner().link_poses(q, out)
+        self.arm().link_poses(q, out)
     }
     fn tip_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, RobotError> {
-        self.inner().tip_pose(q)
+        self.arm().tip_pose(q)
     }
     fn point_jacobian(
         &self,
@@ -323,7 +319,7 @@ impl Robot for LoadedRobot {
         p: &Point3<f64>,
         out: &mut [Vector3<f64>],
     ) -> Result<(), RobotError> {
-        self.inner().point_jacobian(q, link, p, out)
+        self.arm().point_jacobian(q, link, p, out)
     }
 }
 

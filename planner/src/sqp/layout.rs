@@ -240,6 +240,24 @@ impl Layout {
             .collect()
     }
 
+    /// A trajectory's knots as the QP's variables, time-scaled (`v̂ = h·v`, `â = h²·a`,
+    /// `ĵ = h³·j`, h = its `t_step`; slacks 0).
+    pub fn pack(&self, traj: &crate::Trajectory) -> Vec<f64> {
+        let dt = traj.t_step;
+        let mut x = vec![0.0; self.num_vars()];
+        for t in 0..=self.h {
+            for i in 0..self.n {
+                x[self.q(t, i)] = traj.q_at(t)[i];
+                x[self.v(t, i)] = traj.v_at(t)[i] * dt;
+                x[self.a(t, i)] = traj.a_at(t)[i] * dt * dt;
+                if t < self.h {
+                    x[self.j(t, i)] = traj.j_at(t)[i] * dt * dt * dt;
+                }
+            }
+        }
+        x
+    }
+
     /// How far the QP's own variables `x` are from integrating their jerks exactly from the
     /// start state: the largest violation of `q_0 = start`, `v̂_0 = â_0 = 0` and the dynamics
     /// rows 3a–3c, in the scaled units of the layout (rad). The QP meets these equalities only
@@ -359,20 +377,11 @@ mod tests {
             .collect()
     }
 
-    /// The QP variables of a trajectory (scaled as in the module docs) with slacks `s`.
+    /// The QP variables of a trajectory ([`Layout::pack`]) with slacks `s`.
     fn pack(traj: &Trajectory, s: &[f64]) -> Vec<f64> {
-        let dt = traj.t_step;
-        let mut x = vec![0.0; L.num_vars()];
-        for t in 0..=L.h {
-            for i in 0..L.n {
-                x[L.q(t, i)] = traj.q_at(t)[i];
-                x[L.v(t, i)] = traj.v_at(t)[i] * dt;
-                x[L.a(t, i)] = traj.a_at(t)[i] * dt * dt;
-                if t < L.h {
-                    x[L.j(t, i)] = traj.j_at(t)[i] * dt * dt * dt;
-                    x[L.s(t)] = s[t];
-                }
-            }
+        let mut x = L.pack(traj);
+        for (t, &st) in s.iter().enumerate().take(L.h) {
+            x[L.s(t)] = st;
         }
         x
     }

@@ -207,25 +207,6 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         Ok(Linearization { costs: costs? })
     }
 
-    /// Packs a trajectory's knots into the QP variable vector, time-scaled (v̂ = h v, â = h² a,
-    /// ĵ = h³ j; slacks 0).
-    fn pack(&self, traj: &Trajectory) -> Vec<f64> {
-        let l = &self.layout;
-        let dt = traj.t_step;
-        let mut x = vec![0.0; l.num_vars()];
-        for t in 0..=l.h {
-            for i in 0..l.n {
-                x[l.q(t, i)] = traj.q_at(t)[i];
-                x[l.v(t, i)] = traj.v_at(t)[i] * dt;
-                x[l.a(t, i)] = traj.a_at(t)[i] * dt * dt;
-                if t < l.h {
-                    x[l.j(t, i)] = traj.j_at(t)[i] * dt * dt * dt;
-                }
-            }
-        }
-        x
-    }
-
     /// The trajectory of the jerks in `x` (unscaled: j = ĵ / h³), integrated exactly from the
     /// start state.
     fn unpack(&mut self, x: &[f64], dt: f64) -> Trajectory {
@@ -332,7 +313,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         stop_when_feasible: bool,
     ) -> Result<SqpOutcome, PlanError> {
         let s = self.settings;
-        let mut x = self.pack(init);
+        let mut x = self.layout.pack(init);
         let mut weight = s.collision_weight;
         let mut trust = s.trust_box;
         let mut lin = self.linearize(&x, dt)?;

@@ -30,6 +30,19 @@ impl FallbackChain {
         vec![Box::new(ClearingLift::planner_default())]
     }
 
+    /// The seeds of `fallbacks` for `request`, in order (each starter's
+    /// [`WarmStarter::warm_starts`]).
+    pub fn seeds_of(
+        fallbacks: &[Box<dyn WarmStarter>],
+        request: &WarmStartRequest<'_>,
+    ) -> Result<Vec<WarmStart>, PlanError> {
+        let mut seeds = Vec::new();
+        for f in fallbacks {
+            seeds.extend(f.warm_starts(request)?);
+        }
+        Ok(seeds)
+    }
+
     /// The primary starter.
     pub fn primary(&self) -> &dyn WarmStarter {
         self.primary.as_ref()
@@ -55,11 +68,7 @@ impl WarmStarter for FallbackChain {
         &self,
         request: &WarmStartRequest<'_>,
     ) -> Result<Option<Vec<WarmStart>>, PlanError> {
-        let mut seeds = Vec::new();
-        for f in &self.fallbacks {
-            seeds.extend(f.warm_starts(request)?);
-        }
-        Ok(Some(seeds))
+        Self::seeds_of(&self.fallbacks, request).map(Some)
     }
 }
 

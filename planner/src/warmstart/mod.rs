@@ -292,16 +292,26 @@ impl WarmStarter for LinearWarmStart {
         }
         // A dynamically consistent trajectory through (close to) those knots, so that the SQP
         // starts from the lift itself rather than first repairing its dynamics.
-        let trajectory = Trajectory::fit_knots(&q, n, self.t_step).unwrap_or(Trajectory {
-            dof: n,
-            t_step: self.t_step,
-            q,
-            v: vec![0.0; (h + 1) * n],
-            a: vec![0.0; (h + 1) * n],
-            j: vec![0.0; h * n],
-        });
-        Ok(WarmStart { trajectory })
+        Ok(WarmStart {
+            trajectory: fitted_or_at_rest(q, n, self.t_step),
+        })
     }
+}
+
+/// A dynamically consistent trajectory through (close to) the knots `q` (`n` joints) at
+/// `t_step`, else the knots themselves at rest (when the fit fails).
+fn fitted_or_at_rest(q: Vec<f64>, n: usize, t_step: f64) -> Trajectory {
+    Trajectory::fit_knots(&q, n, t_step).unwrap_or_else(|| {
+        let knots = q.len() / n.max(1);
+        Trajectory {
+            dof: n,
+            t_step,
+            q,
+            v: vec![0.0; knots * n],
+            a: vec![0.0; knots * n],
+            j: vec![0.0; knots.saturating_sub(1) * n],
+        }
+    })
 }
 
 /// The strong non-learned start the learned one must beat: `t_step` from the jerk-limited
@@ -513,14 +523,8 @@ impl WarmStarter for LiftWarmStart {
         }
         // A dynamically consistent trajectory through (close to) those knots, so that the SQP
         // starts from the lift itself rather than first repairing its dynamics.
-        let trajectory = Trajectory::fit_knots(&q, n, self.t_step).unwrap_or(Trajectory {
-            dof: n,
-            t_step: self.t_step,
-            q,
-            v: vec![0.0; (h + 1) * n],
-            a: vec![0.0; (h + 1) * n],
-            j: vec![0.0; h * n],
-        });
-        Ok(WarmStart { trajectory })
+        Ok(WarmStart {
+            trajectory: fitted_or_at_rest(q, n, self.t_step),
+        })
     }
 }
