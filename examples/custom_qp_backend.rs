@@ -75,6 +75,8 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         "status {:?}: {solves} QP solves, {iters} interior-point iterations",
         report.status
     );
+    assert_eq!(report.status, bomp::PlanStatus::Solved);
+    assert!(solves > 0, "the plan solved no QP");
     assert_eq!(solves as usize, report.metrics.qp_solves);
     Ok(())
 }

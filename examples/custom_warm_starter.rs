@@ -81,8 +81,14 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         "warm start {}: status {:?}, tried {:?}",
         report.metrics.warm_start, report.status, report.metrics.trials
     );
-    if let Some(t) = report.trajectory {
+    if let Some(t) = &report.trajectory {
         println!("motion {:.3} s", t.duration());
     }
+    assert_eq!(report.status, bomp::PlanStatus::Solved);
+    assert!(
+        report.metrics.warm_start.contains("via-point"),
+        "{}",
+        report.metrics.warm_start
+    );
     Ok(())
 }

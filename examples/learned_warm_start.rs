@@ -29,13 +29,9 @@ pub fn run(model: Option<&std::path::Path>) -> Result<(), Box<dyn std::error::Er
     }
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let scene = Scene::stacked_fixture(cell.spec.bin, 7, 3);
-    let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
-        Ok(p) => p,
-        Err(why) => {
-            println!("no pick: {why}");
-            return Ok(());
-        }
-    };
+    // (This fixture bin has a graspable target; a bin without one says why.)
+    let pick = prepare_pick(&scene, &cell, &PickSettings::default())?
+        .map_err(|why| format!("no pick: {why}"))?;
     // `Pick::problem` attaches what the network needs: the height map before carving and the
     // grasped box.
     let problem = pick.problem(&cell.robot)?;

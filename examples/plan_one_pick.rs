@@ -4,6 +4,7 @@
 
 use bomp::scene::{prepare_pick, PickSettings, Scene};
 use bomp::{PlanStatus, Planner, Workcell};
+use bomp_robots::Robot;
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
 /// Plans the pick and prints the result.
@@ -16,13 +17,9 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let cell = Workcell::default().load(std::path::Path::new("."))?;
     let scene = Scene::stacked_fixture(cell.spec.bin, 7, 3);
-    let pick = match prepare_pick(&scene, &cell, &PickSettings::default())? {
-        Ok(p) => p,
-        Err(why) => {
-            println!("no pick: {why}");
-            return Ok(());
-        }
-    };
+    // (This fixture bin has a graspable target; a bin without one says why.)
+    let pick = prepare_pick(&scene, &cell, &PickSettings::default())?
+        .map_err(|why| format!("no pick: {why}"))?;
     println!("grasp {:?}, carved {} cells", pick.grasp, pick.carved.len());
     let problem = pick.problem(&cell.robot)?;
     let mut planner = Planner::new(
@@ -35,9 +32,11 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(t) = &report.trajectory {
         println!("motion {:.3} s (t_step {:.4} s)", t.duration(), t.t_step);
     }
-    assert!(matches!(
-        report.status,
-        PlanStatus::Solved | PlanStatus::Infeasible | PlanStatus::StartInCollision
-    ));
+    assert_eq!(report.status, PlanStatus::Solved);
+    let t = report
+        .trajectory
+        .as_ref()
+        .expect("a solved plan has a trajectory");
+    assert!(t.limit_usage(cell.robot.limits()).within(1e-6));
     Ok(())
 }

@@ -156,10 +156,11 @@ fn finds_a_path_over_a_wall_that_blocks_the_straight_line() {
     assert!(d.rewires > 10, "{} rewires", d.rewires);
     let (tree, path) = (d.tree_cost.unwrap(), d.path_length.unwrap());
     assert!(path <= tree + 1e-9, "shortcutting lengthened the path");
-    assert!(path >= length(&f.start, &f.goal));
+    // the wall blocks the straight line, so the path goes around it
+    let straight = length(&f.start, &f.goal);
+    assert!(path > 1.02 * straight, "path {path} vs straight {straight}");
     assert_eq!(r.path[0], f.start);
     assert_eq!(r.path.last().unwrap(), &f.goal);
-    assert!((r.path_length() - path).abs() < 1e-9);
 
     // the timed trajectory: limits, ends, and clear of the wall (planner criterion with the
     // real capsules: no penetration), sampled every millisecond

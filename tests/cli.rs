@@ -31,18 +31,30 @@ fn ik_lists_solutions_that_fk_reproduces() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let sols = v["solutions"].as_array().unwrap();
     assert_eq!(sols.len(), 8);
-    let q: Vec<String> = sols[0]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.to_string())
-        .collect();
-    let fk = bomp().args(["fk", "--q", &q.join(",")]).output().unwrap();
-    let p: serde_json::Value = serde_json::from_slice(&fk.stdout).unwrap();
-    let p = p["tip_pose"].as_array().unwrap();
-    assert!(
-        (p[0].as_f64().unwrap() - 0.5).abs() < 1e-9 && (p[2].as_f64().unwrap() - 0.2).abs() < 1e-9
-    );
+    let wanted = [0.5, 0.1, 0.2, 1.0, 0.0, 0.0, 0.0];
+    for sol in sols {
+        let q: Vec<String> = sol
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.to_string())
+            .collect();
+        let fk = bomp().args(["fk", "--q", &q.join(",")]).output().unwrap();
+        let p: serde_json::Value = serde_json::from_slice(&fk.stdout).unwrap();
+        let p: Vec<f64> = p["tip_pose"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        // position, and the quaternion up to sign
+        let same = |sign: f64| (3..7).all(|i| (p[i] - sign * wanted[i]).abs() < 1e-9);
+        assert!(
+            (0..3).all(|i| (p[i] - wanted[i]).abs() < 1e-9),
+            "{q:?} -> {p:?}"
+        );
+        assert!(same(1.0) || same(-1.0), "{q:?} -> {p:?}");
+    }
 }
 
 #[test]

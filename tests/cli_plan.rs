@@ -83,15 +83,28 @@ fn demo_writes_its_files_and_verify_accepts_them_but_not_corrupted_copies() {
     );
     assert_eq!(shifted.status.code(), Some(1));
     assert!(err(&shifted).contains("dynamics"));
-    let wrong_goal = corrupt(
-        &|d| {
-            // a consistent trajectory that ends elsewhere: drop the last segment's jerk effect
-            let h = d["horizon"].as_u64().unwrap() as usize;
-            d["q"][h][2] = serde_json::json!(d["q"][h][2].as_f64().unwrap() + 0.2);
-        },
-        "goal.json",
+    // a consistent trajectory for a scene whose goal is elsewhere: only the goal check fails
+    let mut other =
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&scene).unwrap())
+            .unwrap();
+    let g = other["goal_q"][2].as_f64().unwrap();
+    other["goal_q"][2] = serde_json::json!(g + 0.2);
+    let other_scene = dir.join("other_goal.json");
+    std::fs::write(&other_scene, serde_json::to_string(&other).unwrap()).unwrap();
+    let wrong_goal = bomp(&[
+        "verify",
+        "--scene",
+        s(&other_scene),
+        "--trajectory",
+        s(&traj),
+    ]);
+    assert_eq!(wrong_goal.status.code(), Some(1), "{}", err(&wrong_goal));
+    let said = String::from_utf8_lossy(&wrong_goal.stdout).to_string();
+    let failed: Vec<&str> = said.lines().filter(|l| l.contains("FAIL")).collect();
+    assert!(
+        failed.len() == 1 && failed[0].contains("goal"),
+        "only the goal fails: {said}"
     );
-    assert_eq!(wrong_goal.status.code(), Some(1));
     std::fs::remove_dir_all(&dir).ok();
 }
 

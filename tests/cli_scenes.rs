@@ -62,7 +62,28 @@ fn generate_writes_valid_scenes_with_images_and_plan_runs_on_one() {
         assert!(!scene.boxes.is_empty());
         let hm = scene.heightmap.as_ref().expect("the height map is stored");
         assert_eq!((hm.rows, hm.cols), (30, 40));
-        assert_eq!(scene.target_box, scene.pick_target(0.005).unwrap());
+        // the stored target is the rule's: uncovered, and no uncovered box has a higher top
+        let top = |i: usize| {
+            scene.boxes[i]
+                .corners()
+                .iter()
+                .map(|p| p.z)
+                .fold(f64::MIN, f64::max)
+        };
+        let target = scene.target_box.expect("a target");
+        for i in 0..scene.boxes.len() {
+            let covered = bomp::scene::covered_target(&scene, i, 0.005)
+                .unwrap()
+                .is_some();
+            assert!(
+                !(i == target && covered),
+                "scene {i}: the target is covered"
+            );
+            assert!(
+                covered || top(i) <= top(target),
+                "box {i} is higher and uncovered"
+            );
+        }
         assert_eq!(scene.goal_q.as_ref().map(|g| g.len()), Some(6));
         let (w, h, depth) =
             bomp_environments::read_depth_png_mm_file(&out.join(format!("{stem}_depth.png")))
@@ -120,20 +141,18 @@ fn generate_writes_valid_scenes_with_images_and_plan_runs_on_one() {
     let scene = feasible.expect("at least one of 3 scenes has a feasible grasp");
     let traj = dir.join("t.json");
     let o = bomp(&["plan", "--scene", s(&scene), "--out", s(&traj)]);
+    // (seeded: this scene's pick is solved; an unsolved one would exit 8 with its status)
     let t = text(&o);
-    assert!(!t.contains("panicked"), "{t}");
-    match o.status.code() {
-        Some(0) => {
-            let doc: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
-            assert_eq!(doc["format"], "bomp.trajectory.v1");
-            let v = bomp(&["verify", "--scene", s(&scene), "--trajectory", s(&traj)]);
-            assert!(!text(&v).contains("panicked"), "{}", text(&v));
-        }
-        // a hard bin may not be solved; that is a status, reported as such
-        Some(8) => assert!(t.contains("status"), "{t}"),
-        other => panic!("plan exited with {other:?}: {t}"),
-    }
+    assert!(
+        o.status.success(),
+        "plan exited with {:?}: {t}",
+        o.status.code()
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
+    assert_eq!(doc["format"], "bomp.trajectory.v1");
+    let v = bomp(&["verify", "--scene", s(&scene), "--trajectory", s(&traj)]);
+    assert!(v.status.success(), "{}", text(&v));
     // show draws it
     let png = dir.join("show.png");
     let o = bomp(&["scenes", "show", s(&scene), "--out", s(&png)]);

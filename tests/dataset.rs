@@ -116,8 +116,17 @@ fn one_shard_or_three_make_the_same_records_and_a_killed_run_resumes() {
         assert_eq!(r.q.len(), 17 * 6);
         assert_eq!(r.heightmap.len(), 30 * 40);
         assert!(r.t_step > 0.0 && r.q.iter().chain(&r.v).all(|x| x.is_finite()));
-        assert!(r.v[..6].iter().all(|x| *x == 0.0));
-        assert!((r.q[..6].iter().zip(&r.start_q)).all(|(a, b)| a == b));
+        // a solved plan's knots: at rest at the record's goal, and constant-jerk steps of the
+        // record's own t_step (with j = Δa/dt: Δv = dt(a₀+a₁)/2, Δq = v₀dt + dt²(a₀/3 + a₁/6))
+        assert!((r.q[16 * 6..].iter().zip(&r.goal_q)).all(|(a, b)| (a - b).abs() < 1e-6));
+        assert!(r.v[16 * 6..].iter().all(|x| x.abs() < 1e-6));
+        let dt = r.t_step;
+        for k in 0..16 * 6 {
+            let (a0, a1) = (r.a[k], r.a[k + 6]);
+            let dv = r.v[k + 6] - r.v[k] - dt * (a0 + a1) / 2.0;
+            let dq = r.q[k + 6] - r.q[k] - r.v[k] * dt - dt * dt * (a0 / 3.0 + a1 / 6.0);
+            assert!(dv.abs() < 1e-9 && dq.abs() < 1e-9, "knot {k}: {dv}, {dq}");
+        }
     }
 
     // A killed run: one chunk missing, one cut short. The rerun makes exactly those two again,

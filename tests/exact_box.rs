@@ -2,8 +2,8 @@
 //! separate, pair-by-pair exact verification, inconsistent scenes and bad boxes.
 
 use bomp::scene::{
-    pick_environment, prepare_pick, prepare_pick_with_images, BoxModel, Pick, PickFailure,
-    PickSettings, Scene, SceneImages,
+    prepare_pick, prepare_pick_with_images, BoxModel, Pick, PickFailure, PickSettings, Scene,
+    SceneImages,
 };
 use bomp::verify::{verify_timed, CollisionInput, VerifySettings};
 use bomp::warmstart::{LinearWarmStart, WarmStartRequest, WarmStarter};
@@ -369,7 +369,6 @@ fn a_tilted_target_leaning_on_a_box_keeps_that_box_in_its_carved_cells() {
 fn the_instance_image_and_the_pose_carve_the_same_cells_on_rendered_scenes() {
     let cell = cell();
     let camera: Camera = cell.spec.camera.camera(&Bin::default()).unwrap();
-    let mut compared = 0;
     for (name, s) in [("wall", against_wall()), ("wedged", wedged())] {
         let rgbd = bomp_environments::render_rgbd(&s.boxes, Some(&s.bin), &camera).unwrap();
         let images = SceneImages::from_rgbd(&camera, &rgbd).unwrap();
@@ -436,10 +435,7 @@ fn the_instance_image_and_the_pose_carve_the_same_cells_on_rendered_scenes() {
                 );
             }
         }
-        compared += 1;
-        let _ = pick_environment;
     }
-    assert_eq!(compared, 2);
 }
 
 #[test]

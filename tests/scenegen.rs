@@ -3,10 +3,13 @@
 
 use std::path::Path;
 
-use bomp::scene::{dropoff_goal, prepare_pick, PickFailure, PickSettings, Scene, SCENE_FORMAT};
+use bomp::scene::{
+    covered_target, dropoff_goal, prepare_pick, PickFailure, PickSettings, Scene, SCENE_FORMAT,
+};
 use bomp::scenegen::{generate_scene, reachability, scene_seed, ReachSettings, ScenegenSettings};
 use bomp::{BompError, CameraSpec, Workcell};
 use bomp_environments::{render_depth, Bin, BoxObject, Camera, GridSpec, HeightMap};
+use bomp_robots::Robot;
 use nalgebra::{Point3, UnitQuaternion, Vector3};
 
 fn cell() -> bomp::LoadedWorkcell {
@@ -104,10 +107,36 @@ fn a_generated_scene_is_valid_deterministic_and_its_height_map_comes_from_depth(
     assert_eq!(back.format, SCENE_FORMAT);
     assert_eq!(back.boxes.len(), a.scene.boxes.len());
     back.validate().unwrap();
-    // target = the highest box that is not covered, goal = the drop-off's
-    assert_eq!(a.scene.target_box, a.scene.pick_target(0.005).unwrap());
-    assert!(a.scene.target_box.is_some());
-    assert_eq!(a.scene.goal_q, Some(dropoff_goal(&cell).unwrap()));
+    // target = the highest box no other lies over: it is uncovered, and every box whose top is
+    // higher is covered
+    let target = a.scene.target_box.expect("a target");
+    let top = |i: usize| {
+        a.scene.boxes[i]
+            .corners()
+            .iter()
+            .map(|p| p.z)
+            .fold(f64::MIN, f64::max)
+    };
+    assert!(covered_target(&a.scene, target, 0.005).unwrap().is_none());
+    for i in 0..a.scene.boxes.len() {
+        if top(i) > top(target) {
+            assert!(
+                covered_target(&a.scene, i, 0.005).unwrap().is_some(),
+                "box {i}"
+            );
+        }
+    }
+    // goal = the drop-off's: the nozzle's end at the drop-off point, pointing down
+    let goal = a.scene.goal_q.clone().expect("a goal");
+    assert_eq!(goal, dropoff_goal(&cell).unwrap());
+    let flange = cell.robot.tip_pose(&goal).unwrap();
+    let nozzle_end = flange * Point3::new(0.0, 0.0, cell.spec.tool.length);
+    let d = cell.spec.dropoff.point;
+    assert!(
+        (nozzle_end - Point3::from(d)).norm() < 1e-6,
+        "{nozzle_end} vs {d:?}"
+    );
+    assert!((flange * Vector3::z() + Vector3::z()).norm() < 1e-6);
     // the stored height map: 30 x 40 over the inner footprint, from the rendered depth
     let hm = a.scene.heightmap.clone().unwrap();
     assert_eq!((hm.rows, hm.cols), (30, 40));
@@ -117,6 +146,21 @@ fn a_generated_scene_is_valid_deterministic_and_its_height_map_comes_from_depth(
     assert_eq!(depth, a.rgbd.depth);
     let again = HeightMap::from_depth(&depth, &a.camera, &spec, &settings.depth).unwrap();
     assert_eq!(bomp_environments::HeightMapJson::from(again), hm);
+    // and it sees the boxes: most cells within 2 cm of the exact columns (shadowed cells are
+    // filled from a neighbour, conservatively higher)
+    let exact = HeightMap::from_boxes(&a.scene.boxes, &spec).unwrap();
+    let stored = HeightMap::try_from(hm.clone()).unwrap();
+    let mut close = 0;
+    for r in 0..spec.rows {
+        for c in 0..spec.cols {
+            let (h, e) = (stored.height(r, c).unwrap(), exact.height(r, c).unwrap());
+            close += usize::from((h - e).abs() <= 0.02);
+        }
+    }
+    assert!(
+        close * 10 >= 9 * spec.rows * spec.cols,
+        "{close} cells near the exact map"
+    );
     // instance ids name the scene's boxes
     assert!(a
         .rgbd

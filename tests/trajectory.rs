@@ -43,7 +43,11 @@ fn integrated_jerks_satisfy_the_dynamics_rows() {
                     prop_assert!((t.a_at(s + 1)[i] - (a + jj * dt)).abs() < 1e-12);
                 }
             }
-            prop_assert!(t.dynamics_residual() == 0.0);
+            // The residual measures the dynamics rows: a knot moved by 1e-6 rad shows as 1e-6.
+            let mut moved = t.clone();
+            moved.q[5 * 6 + 2] += 1e-6;
+            let r = moved.dynamics_residual();
+            prop_assert!((r - 1e-6).abs() < 1e-9, "residual {r}");
             // state_at agrees with the knots
             let mid = t.state_at(3.0 * dt);
             for i in 0..6 {
@@ -139,7 +143,30 @@ fn rest_end_correction_lands_exactly_with_a_small_change() {
                 prop_assert_eq!(c.q_at(0)[i], q0[i]);
                 prop_assert_eq!(c.v_at(0)[i], 0.0);
             }
-            prop_assert!(c.dynamics_residual() < 1e-9);
+            // Least-norm: the jerk change is orthogonal to every change that leaves the end state
+            // alone. The third differences [1, -3, 3, -1] of four consecutive segments span those
+            // (they annihilate the end state's polynomial weights); checked through from_jerk.
+            let h = t.horizon();
+            for s0 in 0..h - 3 {
+                let mut nudge = t.j.clone();
+                for (k, w) in [1.0, -3.0, 3.0, -1.0].iter().enumerate() {
+                    nudge[(s0 + k) * 6] += w;
+                }
+                let n = Trajectory::from_jerk(&q0, &[0.0; 6], &[0.0; 6], nudge, dt);
+                let moved = (n.q_at(h)[0] - t.q_at(h)[0]).abs()
+                    + (n.v_at(h)[0] - t.v_at(h)[0]).abs() * dt
+                    + (n.a_at(h)[0] - t.a_at(h)[0]).abs() * dt * dt;
+                prop_assert!(
+                    moved < 1e-9 * scale,
+                    "null direction {s0} moves the end by {moved}"
+                );
+                for i in 0..6 {
+                    let d = |s: usize| c.j[s * 6 + i] - t.j[s * 6 + i];
+                    let size = (0..h).map(|s| d(s).abs()).fold(1.0, f64::max);
+                    let dot = d(s0) - 3.0 * d(s0 + 1) + 3.0 * d(s0 + 2) - d(s0 + 3);
+                    prop_assert!(dot.abs() < 1e-9 * size, "joint {i}: not least-norm ({dot})");
+                }
+            }
             Ok(())
         })
         .unwrap();

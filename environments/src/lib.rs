@@ -88,12 +88,12 @@ pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
 pub mod perception;
-pub mod rng;
 pub mod scene;
 pub mod shape;
 #[cfg(feature = "sim")]
 pub mod sim;
 
+pub use bomp_rng::SplitMix64;
 pub use capsule_env::{CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, ColumnRadius};
 pub use carve::{
     rest_on_target, target_cells_from_frame, target_cells_from_instances, target_cells_from_pose,
@@ -120,7 +120,6 @@ pub use mesh::{
 pub use perception::{
     DetectedBox, Detection, Perceived, Perception, PerceptionError, PerceptionSettings,
 };
-pub use rng::SplitMix64;
 pub use scene::PAPER_BOX_SIZES;
 pub use scene::{validate_boxes, Bin, BoxObject};
 pub use shape::{

@@ -69,8 +69,8 @@ pub use execute::{
     CarriedShape, ExecutedContact, Execution, ExecutionSettings, ToolCapsule, Touched,
 };
 
-pub use crate::rng::SplitMix64;
 pub use crate::scene::PAPER_BOX_SIZES;
+pub use bomp_rng::SplitMix64;
 
 /// One kind of box to drop: its size and how many (uniform in `[min_count, max_count]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -133,27 +133,60 @@ proptest! {
         }
     }
 
-    /// `direction` is the derivative of `distance` w.r.t. a rigid translation of the query.
-    #[test]
-    fn direction_is_the_gradient(
-        seed in any::<u64>(), p in capsule_strategy(), radius in 0.005..0.08f64,
-    ) {
+}
+
+/// `direction` is the derivative of `distance` w.r.t. a rigid translation of the query (where
+/// the closest column and the regime stay the same, away from kinks; at least 300 of 1024 cases).
+#[test]
+fn direction_is_the_gradient() {
+    let compared = std::cell::Cell::new(0usize);
+    let strategy = (any::<u64>(), capsule_strategy(), 0.005..0.08f64);
+    proptest::test_runner::TestRunner::new(common::config(
+        1024,
+        0xB0_05,
+        regressions!("capsule_env"),
+    ))
+    .run(&strategy, |(seed, p, radius)| {
         let map = random_map(12, 15, 0.02, 0.025, seed);
         let env = CapsuleHeightMapEnv::new(map.clone(), &CapsuleModelSettings::default()).unwrap();
         let cap = make_capsule(&map, p, radius);
-        let Some(c) = env.clearance(&cap, 0.2) else { return Ok(()); };
+        let Some(c) = env.clearance(&cap, 0.2) else {
+            return Ok(());
+        };
         prop_assert!((c.direction.norm() - 1.0).abs() < 1e-12);
-        prop_assert!((c.point - (cap.segment.a + (cap.segment.b - cap.segment.a) * c.param)).norm() < 1e-12);
+        prop_assert!(
+            (c.point - (cap.segment.a + (cap.segment.b - cap.segment.a) * c.param)).norm() < 1e-12
+        );
         let eps = 1e-7;
         let shift = c.direction * eps;
         let moved = Capsule::new(cap.segment.a + shift, cap.segment.b + shift, cap.radius);
-        let Some(c2) = env.clearance(&moved, 0.2) else { return Ok(()); };
-        // Only where the closest column and the regime stay the same (away from kinks).
+        let Some(c2) = env.clearance(&moved, 0.2) else {
+            // only a contact at the edge of the 0.2 m range may leave it
+            prop_assert!(
+                c.distance > 0.2 - 1e-6,
+                "a 1e-7 m step lost the contact at {}",
+                c.distance
+            );
+            return Ok(());
+        };
         if c2.obstacle == c.obstacle && c2.move_up == c.move_up {
             let rate = (c2.distance - c.distance) / eps;
-            prop_assert!((rate - 1.0).abs() < 1e-3, "rate {} (move_up {})", rate, c.move_up);
+            prop_assert!(
+                (rate - 1.0).abs() < 1e-3,
+                "rate {} (move_up {})",
+                rate,
+                c.move_up
+            );
+            compared.set(compared.get() + 1);
         }
-    }
+        Ok(())
+    })
+    .unwrap();
+    assert!(
+        compared.get() >= 300,
+        "only {} cases compared",
+        compared.get()
+    );
 }
 
 fn min_plain_distance_single(

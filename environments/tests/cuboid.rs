@@ -688,6 +688,7 @@ proptest! {
                     let plain = d - big_r;
                     let found = fast.iter().find(|x| x.obstacle == index);
                     if (plain - max_d).abs() < 1e-7 {
+                        k += usize::from(found.is_some());
                         continue; // at the threshold: either answer is right to rounding
                     }
                     if plain < max_d {
@@ -705,7 +706,9 @@ proptest! {
                     }
                 }
             }
-            prop_assert!(k <= fast.len());
+            // every reported column is one the oracle accounts for (the rest are walls)
+            let columns = fast.iter().filter(|x| x.obstacle < env.rows() * env.cols()).count();
+            prop_assert_eq!(k, columns);
         }
         for _ in 0..3 {
             let cap = random_query_capsule(&mut rng, &bin);

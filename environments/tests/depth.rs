@@ -399,7 +399,19 @@ fn png_roundtrip_in_millimetres() {
     // The PNG path gives the same height map as the mm samples.
     let spec = GridSpec::default_for_bin(&bin).unwrap();
     let from_png = HeightMap::from_depth(&back, &cam, &spec, &DepthSettings::default()).unwrap();
-    assert!(from_png.max_height() > bin.floor_z());
+    let from_f64 = HeightMap::from_depth(&depth, &cam, &spec, &DepthSettings::default()).unwrap();
+    assert!(from_png.max_height() > bin.floor_z() + 0.05);
+    // (the border cells see the walls' steep faces, where a 0.5 mm step moves a point across
+    // the border inset: compare the interior)
+    for r in 1..spec.rows - 1 {
+        for c in 1..spec.cols - 1 {
+            let (a, b) = (
+                from_png.height(r, c).unwrap(),
+                from_f64.height(r, c).unwrap(),
+            );
+            assert!((a - b).abs() <= 1e-3, "cell ({r},{c}): {a} vs {b}"); // 0.5 mm steps
+        }
+    }
     // Wrong sizes and wrong PNG kinds are rejected.
     assert!(write_depth_png_mm(Vec::new(), 10, 10, &depth).is_err());
     let mut eight = Vec::new();

@@ -277,8 +277,18 @@ fn bin_and_box_serde() {
         .to_string()
         .contains("bin.wall_thickness"));
     // The five bin cuboids enclose the inner volume and reach the rim.
+    let mut walls = 0;
     for (pose, cub) in bin.cuboids() {
         let top = pose.translation.z + cub.half_extents.z;
         assert!(top <= bin.rim_z() + 1e-12);
+        if (top - bin.rim_z()).abs() < 1e-12 {
+            walls += 1;
+        } else {
+            assert!(
+                (top - bin.floor_z()).abs() < 1e-12,
+                "the floor slab's top is the floor"
+            );
+        }
     }
+    assert_eq!(walls, 4, "four walls reach the rim");
 }

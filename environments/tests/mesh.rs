@@ -177,6 +177,7 @@ fn obj_cube_matches_the_cuboid() {
     }])
     .unwrap();
     let mut rng = common::Rng(5);
+    let mut compared = 0;
     for _ in 0..200 {
         let a = Point3::new(
             rng.uniform(-1.5, 1.5),
@@ -190,17 +191,25 @@ fn obj_cube_matches_the_cuboid() {
         );
         let cap = Capsule::new(a, b, 0.02);
         let (m, c) = (mesh_env.clearance(&cap, 2.0), box_env.clearance(&cap, 2.0));
-        if let (Some(m), Some(c)) = (m, c) {
-            if c.distance > 1e-3 {
+        // (inside the cube the surface mesh and the solid differ: compare outside it)
+        match (m, c) {
+            (Some(m), Some(c)) if c.distance > 1e-3 => {
                 assert!(
                     (m.distance - c.distance).abs() < 1e-6,
                     "{} vs {}",
                     m.distance,
                     c.distance
                 );
+                compared += 1;
             }
+            (None, Some(c)) if c.distance > 1e-3 => {
+                panic!("the mesh misses a contact at {}", c.distance)
+            }
+            (Some(m), None) => assert!(m.distance > 2.0 - 1e-6, "mesh {} beyond range", m.distance),
+            _ => {}
         }
     }
+    assert!(compared >= 150, "only {compared} of 200 compared");
 }
 
 #[test]

@@ -132,20 +132,15 @@ fn bad_input_is_a_clear_error() {
     let e = perceive(&[odd], false).unwrap_err();
     assert!(matches!(e, PerceptionError::NoSizeFits { .. }), "{e}");
     assert!(e.to_string().contains("[boxes] sizes"), "{e}");
-    // A wrong colour image.
-    let f = render_rgbd(&[], Some(&bin), &camera).unwrap();
-    let mut mm: Vec<u16> = f.depth.iter().map(|&d| depth_to_mm(d)).collect();
-    mm[n / 2 + camera.width / 2] = 900; // a spike above the floor: a one-pixel "box"
+    // A wrong colour image beside a good depth image of a real box.
+    let real = boxed(BIG, [0.55, 0.0, z + 0.0381], UnitQuaternion::identity());
+    let f = render_rgbd(&[real], Some(&bin), &camera).unwrap();
+    let mm: Vec<u16> = f.depth.iter().map(|&d| depth_to_mm(d)).collect();
+    assert!(p.perceive(&mm, None, &camera, &bin).is_ok());
     let e = p
         .perceive(&mm, Some(&[0u8; 10]), &camera, &bin)
         .unwrap_err();
-    assert!(
-        matches!(
-            e,
-            PerceptionError::EmptyBin(_) | PerceptionError::ImageSize(_)
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, PerceptionError::ImageSize(_)), "{e}");
     // Settings.
     let bad = PerceptionSettings {
         sizes: vec![],

@@ -48,13 +48,9 @@ fn highest(b: &BoxObject) -> f64 {
 fn assert_settled(sim: &BinSimulation, what: &str) {
     let bin = *sim.bin();
     let boxes = sim.boxes();
+    // (Inside-ness needs no check here: settling deletes every box outside the bin, so the
+    // callers bound `removed_outside` instead.)
     for (i, b) in boxes.iter().enumerate() {
-        // every corner inside the inner footprint and above the floor, to 3 mm (soft contacts
-        // may press a box ~1–2 mm into a wall)
-        assert!(
-            box_inside_bin(b, &bin, 0.003),
-            "{what}: box {i} {b:?} outside"
-        );
         b.validate(i).unwrap();
     }
     let (depth, pair) = deepest_penetration(&boxes, &bin);
@@ -202,9 +198,6 @@ fn boxes_that_end_outside_the_bin_are_removed_and_counted() {
     assert_eq!(st.dropped, 12);
     assert!(st.removed_outside > 0, "{st:?}");
     assert_eq!(sim.len() + st.removed_outside, 12);
-    for b in sim.boxes() {
-        assert!(sim.is_inside(&b), "{b:?}");
-    }
 }
 
 #[test]
@@ -279,4 +272,26 @@ fn bad_drop_settings_name_the_field() {
     // The JSON form rejects unknown fields.
     let err = serde_json::from_str::<DropSettings>(r#"{"dt": 0.01, "gravity": 3}"#).unwrap_err();
     assert!(err.to_string().contains("gravity"), "{err}");
+}
+
+#[test]
+fn inside_the_bin_means_every_corner_within_the_footprint_and_above_the_floor() {
+    let bin = Bin::default();
+    let [cx, cy, floor] = bin.center_bottom;
+    let half_x = bin.inner_size[0] / 2.0;
+    // a 0.2 m cube resting on the floor, its +x face `gap` from the +x wall (negative: past it)
+    let cube = |gap: f64, z: f64| BoxObject {
+        size: [0.2, 0.2, 0.2],
+        position: [cx + half_x - 0.1 - gap, cy, floor + 0.1 + z],
+        quaternion_xyzw: [0.0, 0.0, 0.0, 1.0],
+    };
+    assert!(box_inside_bin(&cube(0.01, 0.0), &bin, 0.0));
+    assert!(box_inside_bin(&cube(-0.002, 0.0), &bin, 0.003)); // pressed 2 mm into the wall
+    assert!(!box_inside_bin(&cube(-0.004, 0.0), &bin, 0.003));
+    assert!(!box_inside_bin(&cube(0.01, -0.004), &bin, 0.003)); // through the floor
+                                                                // a corner counts, not the centre: a cube turned 45° about z reaches 0.041 m further out
+    let mut turned = cube(0.02, 0.0);
+    let s = std::f64::consts::FRAC_PI_8.sin();
+    turned.quaternion_xyzw = [0.0, 0.0, s, std::f64::consts::FRAC_PI_8.cos()];
+    assert!(!box_inside_bin(&turned, &bin, 0.003));
 }

@@ -1,5 +1,6 @@
 //! Damped-least-squares inverse kinematics for any serial chain.
 
+use bomp_rng::SplitMix64;
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Vector3};
 
 use crate::robot::{check_pose, check_q};
@@ -45,19 +46,6 @@ impl Default for DlsSettings {
 pub struct DlsIk {
     chain: SerialChain,
     settings: DlsSettings,
-}
-
-/// SplitMix64: a tiny seeded generator for restart configurations (determinism, no extra crate).
-struct SplitMix(u64);
-impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 /// The 6-vector pose error `[p* − p ; log(R* Rᵀ)]` (m, rad).
@@ -132,7 +120,7 @@ impl InverseKinematics for DlsIk {
         check_pose(pose_world_tip)?;
         let n = self.chain.dof();
         let lim = self.chain.limits();
-        let mut rng = SplitMix(self.settings.seed);
+        let mut rng = SplitMix64(self.settings.seed);
         let mut found: Vec<Vec<f64>> = Vec::new();
         let mut start = vec![0.0; n];
         for attempt in 0..=self.settings.restarts {

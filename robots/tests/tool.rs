@@ -78,9 +78,26 @@ fn box_capsules_contain_the_box_and_stay_close() {
                     u[2] * size.z / 2.0,
                 );
             prop_assert!(inside(&p));
-            // and the capsules' radius stays under the box's half-diagonal
-            let r = caps[0].capsule.radius;
-            prop_assert!(r <= size.norm() / 2.0);
+            // and they stay close: each axis lies inside the box, so no point of a capsule is
+            // farther than its radius from the box, and the radius is the strip's documented
+            // √((h_mid/n)² + h_min²)
+            let mut h = [size.x / 2.0, size.y / 2.0, size.z / 2.0];
+            h.sort_by(|a, b| b.total_cmp(a));
+            let r = h[1] / caps.len() as f64;
+            let r = r.hypot(h[2]);
+            for c in &caps {
+                prop_assert!(
+                    (c.capsule.radius - r).abs() < 1e-12,
+                    "radius {}",
+                    c.capsule.radius
+                );
+                for end in [c.capsule.segment.a, c.capsule.segment.b] {
+                    let local = pose.inverse() * end;
+                    for (i, half) in [size.x, size.y, size.z].iter().enumerate() {
+                        prop_assert!(local[i].abs() <= half / 2.0 + 1e-9, "axis end {local}");
+                    }
+                }
+            }
             Ok(())
         })
         .unwrap();

@@ -1,6 +1,10 @@
 //! Criterion benches of one planner-shaped QP (H = 16, 6 joints: 418 variables, 324 equality
 //! rows, 122 inequality rows; see `conformance::planner_shaped_qp`).
 //!
+//! These are synthetic: this crate does not depend on the planner. The planner's own QPs, recorded
+//! through the `QpBackend` seam on a real pick, are benched by `cargo bench --bench qp` at the
+//! workspace root (`benches/qp.rs`).
+//!
 //! Run: `cargo bench -p bomp-solvers --features osqp --bench qp`.
 //! Targets (issue): Clarabel ≤ 2 ms per solve, warm-started OSQP ≤ 0.5 ms per solve, one core.
 

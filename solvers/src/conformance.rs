@@ -1042,31 +1042,7 @@ fn qp_pair(
 // Planner-shaped QPs
 // ------------------------------------------------------------------------------------------
 
-/// A small deterministic generator (SplitMix64), so the planner-shaped QPs do not depend on a
-/// random-number crate's version.
-pub(crate) struct SplitMix64(pub(crate) u64);
-
-impl SplitMix64 {
-    /// Uniform in `0..n` (n ≥ 1).
-    #[cfg(test)]
-    pub(crate) fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [0, 1).
-    pub(crate) fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-    pub(crate) fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-}
+pub(crate) use bomp_rng::SplitMix64;
 
 /// Sizes and knobs of [`planner_shaped_qp_with`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -1124,7 +1100,7 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
     let mut rng = SplitMix64(seed ^ 0x5DEE_CE66_D1CE_4E5B);
     let h = shape.horizon.max(1);
     let nj = shape.joints.max(1);
-    let dt = rng.range(0.05, 0.1);
+    let dt = rng.uniform(0.05, 0.1);
     let block = 4 * nj;
     let q_of = |t: usize, k: usize| t * block + k;
     let v_of = |t: usize, k: usize| t * block + nj + k;
@@ -1134,8 +1110,8 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
     let s_of = |t: usize| n_motion + t;
     let n = n_motion + h;
 
-    let q0: Vec<f64> = (0..nj).map(|_| rng.range(-1.5, 1.5)).collect();
-    let qh: Vec<f64> = q0.iter().map(|q| q + rng.range(-1.0, 1.0)).collect();
+    let q0: Vec<f64> = (0..nj).map(|_| rng.uniform(-1.5, 1.5)).collect();
+    let qh: Vec<f64> = q0.iter().map(|q| q + rng.uniform(-1.0, 1.0)).collect();
     let total = h as f64 * dt;
     // minimum-jerk reference: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵
     let reference = |t: usize, k: usize| {
@@ -1222,7 +1198,7 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
     let mut row = l.len();
     for t in 1..h {
         for k in 0..nj {
-            let radius = rng.range(0.2, 0.6);
+            let radius = rng.uniform(0.2, 0.6);
             let center = reference(t, k).0;
             a.push((row, q_of(t, k), 1.0));
             l.push(center - radius);
@@ -1250,11 +1226,11 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
         }
     }
     for t in 0..h {
-        let active = rng.uniform() >= 0.25;
+        let active = rng.next_f64() >= 0.25;
         let mut lhs_ref = 0.0;
         for (tt, is_v) in [(t, false), (t + 1, false), (t, true), (t + 1, true)] {
             for k in 0..nj {
-                let g = if active { rng.range(-1.0, 1.0) } else { 0.0 };
+                let g = if active { rng.uniform(-1.0, 1.0) } else { 0.0 };
                 let (qr, vr) = reference(tt, k);
                 let col = if is_v { v_of(tt, k) } else { q_of(tt, k) };
                 lhs_ref += g * if is_v { vr } else { qr };
@@ -1263,7 +1239,7 @@ pub fn planner_shaped_qp_with(seed: u64, shape: PlannerShape) -> QpProblem {
         }
         a.push((row, s_of(t), 1.0));
         l.push(if active {
-            lhs_ref + rng.range(-0.05, 0.1)
+            lhs_ref + rng.uniform(-0.05, 0.1)
         } else {
             -1.0
         });
@@ -1334,13 +1310,13 @@ pub fn perturb(problem: &QpProblem, seed: u64, relative: f64) -> QpProblem {
     let q: Vec<f64> = problem
         .q()
         .iter()
-        .map(|v| v * (1.0 + relative * rng.range(-1.0, 1.0)))
+        .map(|v| v * (1.0 + relative * rng.uniform(-1.0, 1.0)))
         .collect();
     let a = problem.a();
     let mut a_values = a.nzval.clone();
     for (k, value) in a_values.iter_mut().enumerate() {
         if kinds[a.rowval[k]] != crate::RowKind::Equality {
-            *value *= 1.0 + relative * rng.range(-1.0, 1.0);
+            *value *= 1.0 + relative * rng.uniform(-1.0, 1.0);
         }
     }
     let mut l = problem.l().to_vec();
@@ -1354,7 +1330,7 @@ pub fn perturb(problem: &QpProblem, seed: u64, relative: f64) -> QpProblem {
         } else {
             u[i].abs()
         };
-        let shift = relative * rng.range(-1.0, 1.0) * size.max(1.0);
+        let shift = relative * rng.uniform(-1.0, 1.0) * size.max(1.0);
         if l[i].is_finite() {
             l[i] += shift;
         }

@@ -69,6 +69,16 @@ fn nonconvex_p_is_a_status_not_a_panic() {
     b.setup(&qp).unwrap();
     let out = b.solve().unwrap();
     println!("non-convex: {:?} ({})", out.status, out.details.raw_status);
+    // whatever the status, what is reported is an x of the problem's size, and a "solved" one
+    // respects the bounds
+    assert_eq!(out.x.len(), 1);
+    if matches!(out.status, QpStatus::Solved | QpStatus::SolvedInaccurate) {
+        assert!(
+            out.x[0].is_finite() && out.x[0].abs() <= 1.0 + 1e-6,
+            "{:?}",
+            out.x
+        );
+    }
 }
 
 #[test]

@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::rng::SplitMix64;
+use bomp_rng::SplitMix64;
 
 /// RANSAC settings. The defaults suit a box seen from about 1 m with a 16-bit millimetre depth
 /// image: 1 mm quantization and a few mm of pixel-edge mixing.

@@ -1155,7 +1155,7 @@ mod tests {
                     vars.push(u_col(t, c));
                 }
                 let w = vars.len();
-                let m: Vec<f64> = (0..w * w).map(|_| rng.range(-1.0, 1.0)).collect();
+                let m: Vec<f64> = (0..w * w).map(|_| rng.uniform(-1.0, 1.0)).collect();
                 for i in 0..w {
                     for j in i..w {
                         let mut v: f64 = (0..w).map(|k| m[i * w + k] * m[j * w + k]).sum();
@@ -1172,12 +1172,12 @@ mod tests {
         for t in 0..horizon {
             for (c, states) in chan_states.iter().enumerate() {
                 for &k in states {
-                    a.push((row, x_col(t + 1, k), 1.0 + rng.uniform()));
+                    a.push((row, x_col(t + 1, k), 1.0 + rng.next_f64()));
                     for &k2 in states {
-                        a.push((row, x_col(t, k2), rng.range(-1.0, 1.0)));
+                        a.push((row, x_col(t, k2), rng.uniform(-1.0, 1.0)));
                     }
-                    a.push((row, u_col(t, c), rng.range(-1.0, 1.0)));
-                    let b = rng.range(-1.0, 1.0);
+                    a.push((row, u_col(t, c), rng.uniform(-1.0, 1.0)));
+                    let b = rng.uniform(-1.0, 1.0);
                     l.push(b);
                     u.push(b);
                     d.push(0.0);
@@ -1193,8 +1193,8 @@ mod tests {
                    l: &mut Vec<f64>,
                    u: &mut Vec<f64>,
                    d: &mut Vec<f64>| {
-            a.push((*row, col, 1.0 + rng.uniform()));
-            let v = rng.range(-1.0, 1.0);
+            a.push((*row, col, 1.0 + rng.next_f64()));
+            let v = rng.uniform(-1.0, 1.0);
             l.push(v);
             u.push(v);
             d.push(0.0);
@@ -1211,7 +1211,7 @@ mod tests {
                 &mut d,
             );
         }
-        if rng.uniform() < 0.5 {
+        if rng.next_f64() < 0.5 {
             for k in 0..nx {
                 fix(
                     &mut row,
@@ -1226,23 +1226,23 @@ mod tests {
         }
         // Box rows (local) and coupling rows, with random interior-point weights.
         for col in 0..n {
-            if rng.uniform() < 0.5 {
+            if rng.next_f64() < 0.5 {
                 a.push((row, col, 1.0));
                 l.push(-1.0);
                 u.push(1.0);
-                d.push(10f64.powf(rng.range(-3.0, 3.0)));
+                d.push(10f64.powf(rng.uniform(-3.0, 3.0)));
                 row += 1;
             }
         }
         for _ in 0..rng.below(4) {
             for col in 0..n {
-                if rng.uniform() < 0.3 {
-                    a.push((row, col, rng.range(-1.0, 1.0)));
+                if rng.next_f64() < 0.3 {
+                    a.push((row, col, rng.uniform(-1.0, 1.0)));
                 }
             }
             l.push(f64::NEG_INFINITY);
             u.push(1.0);
-            d.push(10f64.powf(rng.range(-3.0, 3.0)));
+            d.push(10f64.powf(rng.uniform(-3.0, 3.0)));
             row += 1;
         }
         let pm = CscMatrix::from_triplets(n, n, &p).unwrap();
@@ -1272,8 +1272,8 @@ mod tests {
                 let (qp, d) = random_problem(seed);
                 let (n, m) = (qp.num_vars(), qp.num_constraints());
                 let mut rng = crate::conformance::SplitMix64(seed ^ 1);
-                let b1: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
-                let b2: Vec<f64> = (0..m).map(|_| rng.range(-1.0, 1.0)).collect();
+                let b1: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+                let b2: Vec<f64> = (0..m).map(|_| rng.uniform(-1.0, 1.0)).collect();
                 let mut kkt = StagedKkt::new(&qp, qp.stages().unwrap()).unwrap();
                 kkt.factor(&qp, &d).unwrap();
                 let (mut dz, mut dy) = (vec![0.0; n], vec![0.0; m]);
