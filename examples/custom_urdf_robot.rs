@@ -1,12 +1,19 @@
-//! Use any URDF arm: here a small 4-joint arm written inline (the same code reads a URDF file
-//! with `SerialChain::from_urdf_file`), with numerical inverse kinematics, planned in free space
-//! with a custom `CollisionEnv` that keeps the tool above a table.
+//! Add a robot: here a small 4-joint arm written inline (the same code reads a URDF file with
+//! `SerialChain::from_urdf_file`; a workcell with `model = "urdf"` needs no code at all), with
+//! numerical inverse kinematics. One function builds it and one line registers it under a model
+//! name, so a workcell file can name it; it is then planned in free space with a custom
+//! `CollisionEnv` that keeps the tool above a table.
 //!
 //! `cargo run --release --example custom_urdf_robot`
 
-use bomp::{planner_clarabel_settings, PlanStatus, Planner, PlanningProblem};
+use std::path::Path;
+
+use bomp::{planner_clarabel_settings, PlanStatus, Planner, PlanningProblem, Workcell};
 use bomp_environments::{Capsule, Clearance, CollisionEnv, Contact, QueryShape};
-use bomp_robots::{DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, SerialChain, Tool};
+use bomp_robots::{
+    Arm, ArmRegistry, DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError,
+    RobotSpec, SerialChain, Tool,
+};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use nalgebra::{Point3, Vector3};
 
@@ -74,8 +81,9 @@ impl CollisionEnv for Table {
     }
 }
 
-/// Builds the arm, solves IK for two poses above the table and plans between them.
-pub fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// The arm of the model name `tabletop4`: the chain with its acceleration and jerk limits (URDF
+/// has none) under the workcell's `[robot.limits]` overrides, and damped-least-squares IK.
+fn load_tabletop4(spec: &RobotSpec, _base_dir: &Path) -> Result<Box<dyn Arm>, RobotError> {
     let limits = JointLimits {
         position_min: vec![-3.1, -2.0, -2.5, -2.5],
         position_max: vec![3.1, 2.0, 2.5, 2.5],
@@ -83,25 +91,49 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         acceleration: vec![8.0; 4],
         jerk: vec![200.0; 4],
     };
-    let chain = SerialChain::from_urdf_str(ARM, "base", "flange")?.with_limits(limits)?;
+    let chain = SerialChain::from_urdf_str(ARM, &spec.base_link, &spec.tip_link)?
+        .with_limits(spec.limits.apply(&limits))?;
+    Ok(Box::new(DlsIk::new(chain, DlsSettings::default())))
+}
+
+/// Registers the arm, loads a workcell that names it, solves IK for two poses above the table
+/// and plans between them.
+pub fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut registry = ArmRegistry::default();
+    registry.register("tabletop4", load_tabletop4); // the one registration line
+    let workcell = r#"
+        [robot]
+        model = "tabletop4"
+        base_link = "base"
+        tip_link = "flange"
+        limits = { velocity = [2.0, 2.0, 2.0, 2.5] }
+    "#;
+    let cell = Workcell::from_toml_str(workcell, Path::new("workcell.toml"))?
+        .load_with(Path::new("."), &registry)?;
+    let arm = cell.robot;
     println!(
-        "{}: {} joints {:?}",
-        chain.name(),
-        chain.dof(),
-        chain.joint_names()
+        "{}: {} joints {:?}, velocity limits {:?}",
+        arm.name(),
+        arm.dof(),
+        arm.joint_names(),
+        arm.limits().velocity
     );
-    let ik = DlsIk::new(chain.clone(), DlsSettings::default());
+    assert_eq!(
+        arm.limits().velocity[3],
+        2.5,
+        "the workcell's override applies"
+    );
     // Two reachable poses: FK of two configurations, recovered by IK.
     let (qa, qb) = ([0.8, -0.6, 1.4, 0.6], [-0.9, -0.4, 1.2, 0.8]);
-    let start = ik.solve_nearest(&chain.tip_pose(&qa)?, &qa)?;
-    let goal = ik.solve_nearest(&chain.tip_pose(&qb)?, &qb)?;
+    let start = arm.solve_nearest(&arm.tip_pose(&qa)?, &qa)?;
+    let goal = arm.solve_nearest(&arm.tip_pose(&qb)?, &qb)?;
     let tool = Tool {
         length: 0.15,
         radius: 0.02,
     };
-    let problem = PlanningProblem::new(&chain, start, goal, tool.capsules())?;
+    let problem = PlanningProblem::new(&arm, start, goal, tool.capsules())?;
     let report = Planner::new(
-        chain,
+        arm,
         Table,
         ClarabelBackend::new(planner_clarabel_settings()),
     )

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use bomp_environments::{Bin, Camera};
-use bomp_robots::{LoadedRobot, RobotSpec, Tool};
+use bomp_robots::{ArmRegistry, LoadedRobot, RobotSpec, Tool};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -216,6 +216,17 @@ impl Workcell {
 
     /// Validates the description and builds the robot; relative paths resolve against `base_dir`.
     pub fn load(&self, base_dir: &Path) -> Result<LoadedWorkcell, BompError> {
+        self.load_with(base_dir, &ArmRegistry::default())
+    }
+
+    /// [`Workcell::load`] with the robot models of `registry`: a workcell may then name a model
+    /// registered with [`ArmRegistry::register`] in `[robot] model` (see
+    /// `examples/custom_urdf_robot.rs`).
+    pub fn load_with(
+        &self,
+        base_dir: &Path,
+        registry: &ArmRegistry,
+    ) -> Result<LoadedWorkcell, BompError> {
         self.tool.validate()?;
         self.bin
             .validate()
@@ -234,7 +245,7 @@ impl Workcell {
         }
         self.camera_model()?;
         self.boxes.validate()?;
-        let (robot, reference_q) = self.robot.load(base_dir)?;
+        let (robot, reference_q) = self.robot.load_with(registry, base_dir)?;
         Ok(LoadedWorkcell {
             spec: self.clone(),
             robot,
