@@ -97,8 +97,8 @@ fn solved_free_space_plans_respect_dynamics_limits_and_time_bounds() {
                     t.limit_usage(&limits)
                 );
                 let h = t.horizon();
-                for i in 0..6 {
-                    prop_assert!((t.q_at(h)[i] - goal[i]).abs() < 1e-6);
+                for (i, g) in goal.iter().enumerate() {
+                    prop_assert!((t.q_at(h)[i] - g).abs() < 1e-6);
                     prop_assert!(t.v_at(h)[i].abs() < 1e-6 && t.a_at(h)[i].abs() < 1e-6);
                 }
                 // the bisection brackets the optimum: the result is within the time tolerance
