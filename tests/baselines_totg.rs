@@ -245,14 +245,29 @@ fn a_sharp_corner_stays_within_its_blend_deviation() {
         );
         check_trajectory(&t, &path, &v, &a).unwrap();
     }
-    // a larger deviation than the segments allow is capped by half the shorter segment
+    // a larger deviation than the segments allow is capped by half the shorter segment: the arc
+    // starts ℓ = min(|q₁ − q₀|, |q₂ − q₁|)/2 from the corner and so passes ℓ·tan(α/4) from it
+    // (α: the turn angle)
     let t = Totg::new(&path, &v, &a, &settings(10.0)).unwrap();
-    let worst = t
-        .sample(t.duration() / 20_000.0)
+    let samples = t.sample(t.duration() / 20_000.0);
+    let (len1, len2) = (norm_diff(&path[0], &corner), norm_diff(&corner, &path[2]));
+    let cos_turn = ((corner[0] - path[0][0]) * (path[2][0] - corner[0])
+        + (corner[1] - path[0][1]) * (path[2][1] - corner[1]))
+        / (len1 * len2);
+    let capped = 0.5 * len1.min(len2) * (cos_turn.acos() / 4.0).tan();
+    let closest = samples
+        .iter()
+        .map(|s| norm_diff(&s.q, &corner))
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (closest - capped).abs() < 1e-4,
+        "closest approach {closest}, capped deviation {capped}"
+    );
+    let worst = samples
         .iter()
         .map(|s| distance_to_polyline(&s.q, &path))
         .fold(0.0, f64::max);
-    assert!(worst < 0.3, "{worst}");
+    assert!(worst <= capped + 1e-9, "{worst} > {capped}");
 }
 
 #[test]

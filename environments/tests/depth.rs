@@ -212,21 +212,19 @@ fn invalid_pixels_follow_the_policy() {
             holed[v * 640 + u] = 0.0;
         }
     }
-    let empty_cells: Vec<(usize, usize)> = {
-        let floor = HeightMap::from_depth(
-            &holed,
-            &cam,
-            &spec,
-            &settings(InvalidDepthPolicy::Skip, EmptyCellPolicy::Value(1.0)),
-        )
-        .unwrap();
-        floor
-            .heights()
-            .indexed_iter()
-            .filter(|(_, h)| **h == 1.0)
-            .map(|(rc, _)| rc)
-            .collect()
-    };
+    let marked = HeightMap::from_depth(
+        &holed,
+        &cam,
+        &spec,
+        &settings(InvalidDepthPolicy::Skip, EmptyCellPolicy::Value(1.0)),
+    )
+    .unwrap();
+    let empty_cells: Vec<(usize, usize)> = marked
+        .heights()
+        .indexed_iter()
+        .filter(|(_, h)| **h == 1.0)
+        .map(|(rc, _)| rc)
+        .collect();
     assert!(empty_cells.len() >= 4, "{empty_cells:?}");
     let floor = HeightMap::from_depth(
         &holed,
@@ -236,11 +234,39 @@ fn invalid_pixels_follow_the_policy() {
     )
     .unwrap();
     let nmax = HeightMap::from_depth(&holed, &cam, &spec, &DepthSettings::default()).unwrap();
+    // Neighbour-max, as documented: in waves, each empty cell takes the maximum of its filled
+    // 8-neighbours (of the previous wave) until none is left; redone here on the marked map.
+    let mut oracle = marked.heights().to_owned();
+    let (rows, cols) = oracle.dim();
+    loop {
+        let prev = oracle.clone();
+        let mut changed = false;
+        for &(r, c) in &empty_cells {
+            if prev[(r, c)] != 1.0 {
+                continue;
+            }
+            let mut m = f64::NEG_INFINITY;
+            for rr in r.saturating_sub(1)..(r + 2).min(rows) {
+                for cc in c.saturating_sub(1)..(c + 2).min(cols) {
+                    if prev[(rr, cc)] != 1.0 {
+                        m = m.max(prev[(rr, cc)]);
+                    }
+                }
+            }
+            if m.is_finite() {
+                oracle[(r, c)] = m;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
     for &(r, c) in &empty_cells {
         assert_eq!(floor.height(r, c), Some(spec.floor_z));
-        // Neighbour-max: at least as high as the filled neighbours that fed it.
         let h = nmax.height(r, c).unwrap();
-        assert!(h >= spec.floor_z && h <= base.max_height());
+        let want = oracle[(r, c)].max(spec.floor_z);
+        assert!((h - want).abs() < 1e-12, "cell ({r},{c}): {h} vs {want}");
     }
     // Conservative: neighbour-max fill is never lower than the floor fill.
     for (a, b) in nmax.heights().iter().zip(floor.heights()) {
