@@ -225,20 +225,25 @@ fn a_sharp_corner_stays_within_its_blend_deviation() {
     let path = vec![vec![0.0, 0.0], corner.clone(), vec![0.1, 0.25]]; // a ~164° turn
     let v = [1.0, 1.0];
     let a = [3.0, 3.0];
-    for dev in [0.01, 0.05, 0.1] {
-        let t = Totg::new(&path, &v, &a, &settings(dev)).unwrap();
-        assert_eq!(t.blend_count(), 1);
+    // densely sampled: how far the motion strays from the polyline, and how close to the corner
+    let strays = |t: &Totg| {
         let samples = t.sample(t.duration() / 20_000.0);
         let worst = samples
             .iter()
             .map(|s| distance_to_polyline(&s.q, &path))
             .fold(0.0, f64::max);
-        assert!(worst <= dev + 1e-9, "deviation {dev}: path strays {worst}");
-        // the corner is cut by exactly the allowed deviation (the segments are long enough)
         let closest = samples
             .iter()
             .map(|s| norm_diff(&s.q, &corner))
             .fold(f64::INFINITY, f64::min);
+        (worst, closest)
+    };
+    for dev in [0.01, 0.05, 0.1] {
+        let t = Totg::new(&path, &v, &a, &settings(dev)).unwrap();
+        assert_eq!(t.blend_count(), 1);
+        let (worst, closest) = strays(&t);
+        assert!(worst <= dev + 1e-9, "deviation {dev}: path strays {worst}");
+        // the corner is cut by exactly the allowed deviation (the segments are long enough)
         assert!(
             (closest - dev).abs() < 1e-4,
             "deviation {dev}: closest approach to the corner {closest}"
@@ -249,24 +254,16 @@ fn a_sharp_corner_stays_within_its_blend_deviation() {
     // starts ℓ = min(|q₁ − q₀|, |q₂ − q₁|)/2 from the corner and so passes ℓ·tan(α/4) from it
     // (α: the turn angle)
     let t = Totg::new(&path, &v, &a, &settings(10.0)).unwrap();
-    let samples = t.sample(t.duration() / 20_000.0);
     let (len1, len2) = (norm_diff(&path[0], &corner), norm_diff(&corner, &path[2]));
     let cos_turn = ((corner[0] - path[0][0]) * (path[2][0] - corner[0])
         + (corner[1] - path[0][1]) * (path[2][1] - corner[1]))
         / (len1 * len2);
     let capped = 0.5 * len1.min(len2) * (cos_turn.acos() / 4.0).tan();
-    let closest = samples
-        .iter()
-        .map(|s| norm_diff(&s.q, &corner))
-        .fold(f64::INFINITY, f64::min);
+    let (worst, closest) = strays(&t);
     assert!(
         (closest - capped).abs() < 1e-4,
         "closest approach {closest}, capped deviation {capped}"
     );
-    let worst = samples
-        .iter()
-        .map(|s| distance_to_polyline(&s.q, &path))
-        .fold(0.0, f64::max);
     assert!(worst <= capped + 1e-9, "{worst} > {capped}");
 }
 
