@@ -41,6 +41,7 @@ impl BenchMethod for LiftSeedOnly {
             trajectory: Some(Box::new(timed)),
             max_jerk: Some(max_jerk),
             fallback: false,
+            qp_solves: None,
         })
     }
 }

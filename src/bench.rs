@@ -134,6 +134,9 @@ pub struct BenchRecord {
     pub failed_checks: Vec<String>,
     /// The learned start's search ended infeasible and the plan fell back to the cold start.
     pub fallback: bool,
+    /// QP solves of the SQP methods (`None` for the baselines): the planner's effort counted
+    /// without the machine's timing noise.
+    pub qp_solves: Option<usize>,
 }
 
 /// Settings of a benchmark run.
@@ -248,6 +251,8 @@ pub struct MethodRun {
     pub max_jerk: Option<f64>,
     /// The plan fell back to another warm start.
     pub fallback: bool,
+    /// QP solves, for the SQP methods.
+    pub qp_solves: Option<usize>,
 }
 
 /// Runs `method` on one prepared pick, once per seed, and verifies each result
@@ -327,6 +332,7 @@ pub fn run_method(
             time_ratio: execution_s.filter(|_| bound > 0.0).map(|e| e / bound),
             failed_checks: failed,
             fallback: run.fallback,
+            qp_solves: run.qp_solves,
         });
     }
     Ok(out)
@@ -440,6 +446,7 @@ impl BenchMethod for Method {
                         .map(|t| Box::new(t) as Box<dyn crate::baselines::TimedTrajectory>),
                     max_jerk,
                     fallback: report.metrics.fallback.is_some(),
+                    qp_solves: Some(report.metrics.qp_solves),
                 })
             }
             Method::Uod => {
@@ -479,6 +486,7 @@ fn baseline_run(r: crate::baselines::BaselineResult, started: Instant) -> Method
             .trajectory
             .map(|t| Box::new(t) as Box<dyn crate::baselines::TimedTrajectory>),
         fallback: false,
+        qp_solves: None,
     }
 }
 
@@ -571,6 +579,7 @@ pub fn blocked_records(
                 _ => "inconsistent scene".into(),
             }],
             fallback: false,
+            qp_solves: None,
         })
         .collect()
 }

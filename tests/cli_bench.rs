@@ -70,6 +70,13 @@ fn bench_on_three_fixture_scenes_writes_every_methods_row() {
         if l["method"] == "bomp" || l["method"] == "bomp-nh" {
             assert!(l["fallback"].is_boolean(), "{l}");
         }
+        // The SQP rows count their QP solves; the baselines have none.
+        let m = l["method"].as_str().unwrap();
+        if m.starts_with("bomp") {
+            assert!(l["qp_solves"].is_u64(), "{l}");
+        } else {
+            assert!(l["qp_solves"].is_null(), "{l}");
+        }
         if l["method"] == "bomp-cold" {
             assert_eq!(l["success"], true, "{l}");
             assert_eq!(l["jerk_limited"], true, "{l}");

@@ -5,7 +5,8 @@ python3 docs/results/code-shape/compare.py BEFORE.jsonl AFTER.jsonl
 
 Prints how many records differ in status, success, exact-geometry result, failed checks,
 fallback, execution time or max jerk (1e-9 relative), and per method the compute-time medians,
-means and the distribution of the per-pick ratio after/before (machine noise shows there).
+means and the distribution of the per-pick ratio after/before (machine noise shows there), and,
+where both files have them, the QP solves (deterministic: no timing noise).
 """
 import json
 import statistics as st
@@ -53,6 +54,15 @@ def main(before_path, after_path):
             f" per-pick ratio median {st.median(ratios):.3f} (p10 {ratios[n//10]:.3f}, p90 {ratios[9*n//10]:.3f});"
             f" exact-geometry successes {sum(1 for k in keys if a[k].get('exact_ok'))} -> {sum(1 for k in keys if b[k].get('exact_ok'))}"
         )
+        # QP solves (records from 2026-12-24 on): the effort without the machine's timing noise.
+        counted = [k for k in keys if a[k].get("qp_solves") is not None and b[k].get("qp_solves") is not None]
+        qa = [a[k]["qp_solves"] for k in counted]
+        qb = [b[k]["qp_solves"] for k in counted]
+        if counted:
+            print(
+                f"{'':10s} QP solves over the {len(counted)} planned picks: median {st.median(qa)} -> {st.median(qb)},"
+                f" total {sum(qa)} -> {sum(qb)}"
+            )
 
 
 if __name__ == "__main__":

@@ -75,14 +75,17 @@ impl WarmStartKind {
 
     /// `base` with the search settings this start is measured with: for the learned kinds a finer
     /// growth of an infeasible duration (1.2: a prediction is close to the optimum, so a 1.5×
-    /// step overshoots it) and `min_round_improvement` = 1 mm (an infeasible prediction is ruled
-    /// out without running every penalty round); the others unchanged. Chosen on a validation
-    /// scene set (seed 13), see `docs/results/learned/README.md`.
+    /// step overshoots it), `min_round_improvement` = 1 mm (an infeasible prediction is ruled
+    /// out without running every penalty round) and an initial trust region of 0.01 rad instead
+    /// of 0.1 (the prediction is close: a wide first step throws it away and is rejected; median
+    /// QP solves per plan 7 → 5 on seed 12); the others unchanged. Chosen on a validation scene
+    /// set (seed 13), see `docs/results/learned/README.md`.
     pub fn planner_settings(&self, base: crate::PlannerSettings) -> crate::PlannerSettings {
         match self {
             WarmStartKind::Learned | WarmStartKind::LearnedNh => crate::PlannerSettings {
                 growth: 1.2,
                 min_round_improvement: 0.001,
+                trust_box: 0.01,
                 ..base
             },
             _ => base,
