@@ -383,7 +383,7 @@ impl ScenePlanner {
         let env = CapsuleHeightMapEnv::for_bin(map.clone(), bin, &ps.capsule_model)
             .map_err(|e| BompError::invalid("heightmap", e.to_string()))?;
         let invalid = |e: crate::PlanError| BompError::plan("problem", e);
-        let mut capsules = self.cell.spec.tool.capsules();
+        let mut capsules = self.cell.robot_capsules();
         let mut boxes = Vec::new();
         if let Some(g) = &grasped {
             g.validate()?;

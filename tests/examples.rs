@@ -15,6 +15,26 @@ mod custom_urdf_robot;
 #[path = "../examples/custom_bench_method.rs"]
 mod custom_bench_method;
 
+#[allow(dead_code)]
+#[path = "../examples/link_capsules.rs"]
+mod link_capsules;
+
+#[test]
+fn link_capsules_lists_the_ur5_forearm_and_wrists() {
+    let lines = link_capsules::run(None).unwrap();
+    for l in [
+        "forearm_link",
+        "wrist_1_link",
+        "wrist_2_link",
+        "wrist_3_link",
+    ] {
+        assert!(
+            lines.iter().any(|x| x.starts_with(l)),
+            "{l} missing: {lines:?}"
+        );
+    }
+}
+
 // (Its `main` parses the command line; the test calls `run`.)
 #[cfg(feature = "learned")]
 #[allow(dead_code)]

@@ -392,7 +392,11 @@ impl CollisionEnv for WallX {
 
 #[test]
 fn infeasible_when_a_wall_separates_start_and_goal() {
-    let cell = cell();
+    // The wall is an infinite slab, which the forearm crosses at every configuration: only the
+    // tool and the box are checked here (the links' part is `tests/links.rs`).
+    let mut spec = Workcell::default();
+    spec.robot.collision_links = Some(Vec::new());
+    let cell = spec.load(std::path::Path::new(".")).unwrap();
     let pick = prepare_pick(&fixture_clear_wall(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();

@@ -33,7 +33,7 @@ use std::f64::consts::TAU;
 use std::time::Instant;
 
 use bomp_environments::CollisionEnv;
-use bomp_robots::{AttachedCapsule, InverseKinematics, JointLimits, Robot, RobotError};
+use bomp_robots::{AttachLink, AttachedCapsule, InverseKinematics, JointLimits, Robot, RobotError};
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -319,18 +319,28 @@ impl<R: Robot + InverseKinematics + ?Sized, E: CollisionEnv + ?Sized> Ctx<'_, R,
     /// Lowest z of the inflated capsules and boxes with the tip at `pose`.
     fn lowest_z(&self, pose: &Isometry3<f64>) -> f64 {
         let infl = self.settings.collision.inflation;
-        let caps = self.capsules.iter().map(|c| {
-            let w = c.to_world(pose, infl);
-            w.segment.a.z.min(w.segment.b.z) - w.radius
-        });
-        let boxes = self.boxes.iter().map(|b| {
-            let ob = bomp_environments::OrientedBox {
-                pose: b.world_pose(pose),
-                half_extents: b.half_extents,
-                radius: b.radius + infl,
-            };
-            ob.pose.translation.vector.z - ob.world_half_widths().z - ob.radius
-        });
+        // The tip's shapes only: the rise is about the tool and the box clearing the bin (the
+        // links' capsules are checked by the checker at their own poses).
+        let caps = self
+            .capsules
+            .iter()
+            .filter(|c| c.link == AttachLink::Tip)
+            .map(|c| {
+                let w = c.to_world(pose, infl);
+                w.segment.a.z.min(w.segment.b.z) - w.radius
+            });
+        let boxes = self
+            .boxes
+            .iter()
+            .filter(|b| b.link == AttachLink::Tip)
+            .map(|b| {
+                let ob = bomp_environments::OrientedBox {
+                    pose: b.world_pose(pose),
+                    half_extents: b.half_extents,
+                    radius: b.radius + infl,
+                };
+                ob.pose.translation.vector.z - ob.world_half_widths().z - ob.radius
+            });
         caps.chain(boxes).fold(f64::INFINITY, f64::min)
     }
 }

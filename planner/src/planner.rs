@@ -355,8 +355,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             .iter()
             .filter(|c| {
                 c.contact.distance < -tol
-                    && (!settings.start_contacts
-                        || sqp.model().shape_role(c.shape) == bomp_robots::CapsuleRole::Tool)
+                    && (!settings.start_contacts || sqp.model().shape_role(c.shape).is_robot())
             })
             .min_by(|a, b| a.contact.distance.total_cmp(&b.contact.distance));
         if let Some(c) = blocking {

@@ -843,7 +843,8 @@ pub fn prepare_pick_with_images(
         // grasped box's own start contacts are the planner's business (they may only separate;
         // with the paper's capsule model a box whose capsules cannot represent the start is
         // `start_in_collision`).
-        let tool_caps = tool.capsules();
+        // The robot's own shapes: the tool, and the links' capsules (the wrist over the rim).
+        let tool_caps = cell.robot_capsules();
         let (capsules, boxes) = match settings.box_model {
             BoxModel::Capsules => {
                 let mut c = tool_caps.clone();
@@ -869,7 +870,7 @@ pub fn prepare_pick_with_images(
             .map_err(|e| BompError::invalid("grasp", e.to_string()))?;
         if d < -settings.tolerance {
             reasons.push(format!(
-                "face with normal [{:.2}, {:.2}, {:.2}]: the tool collides ({:.3} m)",
+                "face with normal [{:.2}, {:.2}, {:.2}]: the robot (tool or a link) collides ({:.3} m)",
                 normal.x, normal.y, normal.z, d
             ));
             continue;

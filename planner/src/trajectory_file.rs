@@ -46,12 +46,14 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
             Err(_) => Value::Null,
         })
         .collect();
+    // The tip's shapes (tool, box); the links' capsules are the workcell's, which `verify` checks.
     let caps: Vec<Value> = input
         .capsules
         .iter()
+        .filter(|c| c.link == bomp_robots::AttachLink::Tip)
         .map(|c| {
             let (a, b) = (c.capsule.segment.a, c.capsule.segment.b);
-            json!({"role": match c.role { CapsuleRole::Tool => "tool", CapsuleRole::Box => "box" },
+            json!({"role": c.role.as_str(),
                    "a": [a.x, a.y, a.z], "b": [b.x, b.y, b.z], "radius": c.capsule.radius})
         })
         .collect();
@@ -63,7 +65,7 @@ pub fn trajectory_json(traj: &Trajectory, input: &TrajectoryFileInput<'_>) -> Va
                 b.pose_link_box.translation.vector,
                 b.pose_link_box.rotation.coords,
             );
-            json!({"role": match b.role { CapsuleRole::Tool => "tool", CapsuleRole::Box => "box" },
+            json!({"role": b.role.as_str(),
                    "size": [2.0 * b.half_extents.x, 2.0 * b.half_extents.y, 2.0 * b.half_extents.z],
                    "pose": [t.x, t.y, t.z, q.x, q.y, q.z, q.w]})
         })

@@ -311,10 +311,19 @@ pub fn collision_checks(
     };
     let dt = settings.distance_tolerance;
     let ps = PlannerSettings::default();
+    // The tip's shapes as the caller gives them, and the arm's links as the workcell has them
+    // (whatever the planner was told, its links are checked).
+    let mut capsules: Vec<bomp_robots::AttachedCapsule> = input
+        .capsules
+        .iter()
+        .filter(|c| c.role != CapsuleRole::Link)
+        .copied()
+        .collect();
+    capsules.extend(cell.link_capsules.iter().map(|f| f.attached()));
     let model = CollisionModel::new(
         robot,
         &env,
-        input.capsules,
+        &capsules,
         input.boxes,
         input.inflation,
         ps.activation_distance,
@@ -351,17 +360,19 @@ pub fn collision_checks(
     // 2. Exact geometry, pair by pair.
     let exact = ExactBoxScene::new(&scene.boxes, Some(&scene.bin))
         .map_err(|e| BompError::invalid("scene", e.to_string()))?;
-    let tools: Vec<&bomp_robots::AttachedCapsule> = input
-        .capsules
-        .iter()
-        .filter(|c| c.role == CapsuleRole::Tool)
-        .collect();
+    // The robot's capsules (tool, then links, each on its link), then the exact grasped box.
+    let tools: Vec<&bomp_robots::AttachedCapsule> =
+        capsules.iter().filter(|c| c.role.is_robot()).collect();
     let pose_tip_box = grasped.map(|(_, b)| pose0.inverse() * b.pose());
     let half = grasped.map(|(_, b)| b.half_extents());
-    let shapes_at = |pose: &nalgebra::Isometry3<f64>| -> Vec<VerifyShape> {
+    let tip = robot.tip_link();
+    let mut link_poses = vec![nalgebra::Isometry3::identity(); robot.num_links()];
+    let mut shapes_at = |q: &[f64]| -> Result<Vec<VerifyShape>, BompError> {
+        robot.link_poses(q, &mut link_poses)?;
+        let pose = link_poses[tip];
         let mut v: Vec<VerifyShape> = tools
             .iter()
-            .map(|c| VerifyShape::Capsule(c.to_world(pose, 0.0)))
+            .map(|c| VerifyShape::Capsule(c.to_world(&link_poses[c.link.index(robot)], 0.0)))
             .collect();
         if let (Some(p), Some(h)) = (pose_tip_box, half) {
             v.push(VerifyShape::Cuboid {
@@ -369,15 +380,17 @@ pub fn collision_checks(
                 half_extents: h,
             });
         }
-        v
+        Ok(v)
     };
-    let name = |qi: usize| {
-        if qi < tools.len() {
-            format!("tool capsule {qi}")
-        } else {
-            "grasped box".to_string()
+    let name = |qi: usize| match tools.get(qi) {
+        Some(c) if c.role == CapsuleRole::Link => {
+            let l = c.link.index(robot);
+            format!("{} capsule {qi}", robot.link_names()[l])
         }
+        Some(_) => format!("tool capsule {qi}"),
+        None => "grasped box".to_string(),
     };
+    let mut link_min = f64::INFINITY;
     let mut buf = Vec::new();
     // Pre-existing contacts: pairs closer than the planner's activation distance at t = 0 (the
     // box on its support, against a neighbour or a wall). Each may come no closer than it was —
@@ -385,7 +398,7 @@ pub fn collision_checks(
     // itself; every other pair must not penetrate.
     let sep = ps.separation_tolerance;
     exact.contacts(
-        &shapes_at(&pose0),
+        &shapes_at(&q0)?,
         grasped.map(|(i, _)| i),
         ps.activation_distance,
         &mut buf,
@@ -404,15 +417,20 @@ pub fn collision_checks(
     let mut min_d = f64::INFINITY;
     for &time in times {
         q_at(time, &mut q);
-        let pose = robot.tip_pose(&q)?;
         exact.contacts(
-            &shapes_at(&pose),
+            &shapes_at(&q)?,
             grasped.map(|(i, _)| i),
             dt.max(0.0) + 0.01,
             &mut buf,
         );
         for p in &buf {
             min_d = min_d.min(p.distance);
+            if tools
+                .get(p.query)
+                .is_some_and(|c| c.role == CapsuleRole::Link)
+            {
+                link_min = link_min.min(p.distance);
+            }
             let m = p.distance - allowed(p.query, p.obstacle) + dt;
             if m < worst_exact {
                 worst_exact = m;
@@ -422,19 +440,35 @@ pub fn collision_checks(
         }
     }
     let model_name = match input.box_model {
-        BoxModel::Cuboid => "the tool capsule and the grasped cuboid",
-        BoxModel::Capsules => "the tool and box capsules",
+        BoxModel::Cuboid => "the tool and link capsules and the grasped cuboid",
+        BoxModel::Capsules => "the tool, link and box capsules",
     };
     let exact_detail = if grasped.is_some() {
-        format!("smallest margin (m) of the tool capsule and the exact grasped cuboid against the other boxes, the walls and the floor, pair by pair (a pair within {} m at t = 0 may come no closer than min(0, its start distance) − {sep} m; {} such pair(s)); worst {pair_exact} at t = {t_exact:.3} s; smallest distance {min_d:.4} m", ps.activation_distance, start.len())
+        format!("smallest margin (m) of the tool and link capsules and the exact grasped cuboid against the other boxes, the walls and the floor, pair by pair (a pair within {} m at t = 0 may come no closer than min(0, its start distance) − {sep} m; {} such pair(s)); worst {pair_exact} at t = {t_exact:.3} s; smallest distance {min_d:.4} m", ps.activation_distance, start.len())
     } else {
-        format!("smallest margin (m) of the tool capsule against the boxes and the bin (no grasped box recorded), worst {pair_exact} at t = {t_exact:.3} s")
+        format!("smallest margin (m) of the tool and link capsules against the boxes and the bin (no grasped box recorded), worst {pair_exact} at t = {t_exact:.3} s")
     };
     let (worst_model, worst_exact) = (worst_model.min(1.0), worst_exact.min(1.0));
     Ok(vec![
         check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (inflated by {} m, accepted down to −{} m) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})", input.inflation, input.inflation)),
         check("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
+        check("links", link_min.min(0.01), -0.001, link_min >= -0.001, format!("smallest exact signed distance (m) of the arm's {} link capsule(s) ({}) to the boxes, the walls, the rim and the floor, capped at 0.01", cell.link_capsules.len(), link_list(cell))),
     ])
+}
+
+/// The names of the links with capsules, for reports (`"none"` when link collisions are off).
+fn link_list(cell: &LoadedWorkcell) -> String {
+    let mut names: Vec<&str> = cell
+        .link_capsules
+        .iter()
+        .map(|f| f.link_name.as_str())
+        .collect();
+    names.dedup();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join(", ")
+    }
 }
 
 fn plan_err(e: crate::PlanError) -> BompError {

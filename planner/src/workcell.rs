@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use bomp_environments::{Bin, Camera};
-use bomp_robots::{ArmRegistry, LoadedRobot, RobotSpec, Tool};
+use bomp_robots::{ArmRegistry, LoadedRobot, Robot, RobotSpec, Tool};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -193,6 +193,19 @@ pub struct LoadedWorkcell {
     pub robot: LoadedRobot,
     /// The configuration inverse kinematics prefers, rad.
     pub reference_q: Vec<f64>,
+    /// The capsules bounding the arm's own links (see [`RobotSpec::link_capsules`]), each in
+    /// its link's frame, with its source and over-reach.
+    pub link_capsules: Vec<bomp_robots::FittedCapsule>,
+}
+
+impl LoadedWorkcell {
+    /// Every capsule of the robot itself: the tool's (tip frame), then the links' (each on its
+    /// link). The planner, `verify` and the baselines check all of them.
+    pub fn robot_capsules(&self) -> Vec<bomp_robots::AttachedCapsule> {
+        let mut c = self.spec.tool.capsules();
+        c.extend(self.link_capsules.iter().map(|f| f.attached()));
+        c
+    }
 }
 
 impl Workcell {
@@ -246,10 +259,12 @@ impl Workcell {
         self.camera_model()?;
         self.boxes.validate()?;
         let (robot, reference_q) = self.robot.load_with(registry, base_dir)?;
+        let link_capsules = self.robot.link_capsules(robot.link_names(), base_dir)?;
         Ok(LoadedWorkcell {
             spec: self.clone(),
             robot,
             reference_q,
+            link_capsules,
         })
     }
 

@@ -6,6 +6,9 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::{
+    fit_link_capsules, hand_capsules, FittedCapsule, LinkCapsuleSpec, PackageDirs, UR5_URDF,
+};
+use crate::{
     DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError, SerialChain, Ur5,
 };
 
@@ -214,6 +217,15 @@ pub struct RobotSpec {
     /// Configuration the inverse kinematics prefers when several solutions exist, rad
     /// (default: none: the UR5 uses its bin-picking reference posture, a URDF arm all zeros).
     pub reference_q: Option<Vec<f64>>,
+    /// The chain links whose own geometry is checked for collisions (default: none given: the
+    /// UR5's forearm and three wrists ([`UR5_COLLISION_LINKS`]), a URDF arm's every link but the
+    /// base). `[]` turns link collisions off (only the tool and the grasped box are checked).
+    pub collision_links: Option<Vec<String>>,
+    /// Capsules given by hand in their link's frame; a link with any replaces its fitted ones.
+    pub link_capsules: Vec<LinkCapsuleSpec>,
+    /// Folders of `package://NAME/…` mesh paths, `NAME = "dir"` relative to the workcell file
+    /// (default: none; an unnamed package is looked up beside the URDF).
+    pub package_dirs: PackageDirs,
 }
 
 impl Default for RobotSpec {
@@ -225,6 +237,9 @@ impl Default for RobotSpec {
             tip_link: "tool0".into(),
             limits: LimitOverrides::default(),
             reference_q: None,
+            collision_links: None,
+            link_capsules: Vec::new(),
+            package_dirs: PackageDirs::new(),
         }
     }
 }
@@ -265,6 +280,73 @@ impl RobotSpec {
             message: format!("robot.reference_q: {e}"),
         })?;
         Ok((robot, reference))
+    }
+}
+
+/// The UR5 links checked for collisions by default: the forearm and the three wrists, which
+/// reach down towards the bin's rim and walls (the shoulder and upper arm stay far above them).
+pub const UR5_COLLISION_LINKS: [&str; 4] = [
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+];
+
+impl RobotSpec {
+    /// The capsules that bound the arm's own links, in their links' frames: fitted to the URDF's
+    /// `<collision>` geometry (the built-in UR5's, or `robot.urdf`'s; a registered model without
+    /// a URDF has only hand-given ones), for the links [`RobotSpec::collision_links`] chooses,
+    /// with hand-given [`RobotSpec::link_capsules`] replacing a link's fitted ones.
+    /// `chain_links` are the loaded robot's link names; `base_dir` the workcell file's folder.
+    pub fn link_capsules(
+        &self,
+        chain_links: &[String],
+        base_dir: &Path,
+    ) -> Result<Vec<FittedCapsule>, RobotError> {
+        let default_links: Option<Vec<String>> = (self.model.as_str() == "ur5")
+            .then(|| UR5_COLLISION_LINKS.iter().map(|s| s.to_string()).collect());
+        let checked = self.collision_links.clone().or(default_links);
+        let packages: PackageDirs = self
+            .package_dirs
+            .iter()
+            .map(|(k, v)| (k.clone(), base_dir.join(v)))
+            .collect();
+        let (urdf, dir) = if self.model.as_str() == "ur5" {
+            (Some(UR5_URDF.to_string()), None)
+        } else if let Some(rel) = &self.urdf {
+            let path = base_dir.join(rel);
+            let text = std::fs::read_to_string(&path).map_err(|e| RobotError::UrdfParse {
+                message: format!("cannot read '{}': {e}", path.display()),
+            })?;
+            (Some(text), path.parent().map(Path::to_path_buf))
+        } else {
+            (None, None)
+        };
+        let hand = hand_capsules(&self.link_capsules, chain_links)?;
+        let mut out = match urdf {
+            Some(text) => {
+                let robot =
+                    urdf_rs::read_from_string(&text).map_err(|e| RobotError::UrdfParse {
+                        message: e.to_string(),
+                    })?;
+                fit_link_capsules(
+                    &robot,
+                    chain_links,
+                    checked.as_deref(),
+                    dir.as_deref(),
+                    &packages,
+                )?
+            }
+            None => Vec::new(),
+        };
+        out.retain(|f| !hand.iter().any(|h| h.link == f.link));
+        out.extend(hand.into_iter().filter(|h| {
+            self.collision_links
+                .as_ref()
+                .is_none_or(|c| c.iter().any(|n| *n == h.link_name))
+        }));
+        out.sort_by_key(|f| f.link);
+        Ok(out)
     }
 }
 

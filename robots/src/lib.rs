@@ -12,6 +12,8 @@
 //! - [`Tool`], [`GraspedBox`], [`AttachedCapsule`]: the suction nozzle and the grasped box as
 //!   capsules in the tip frame (parry's [`Capsule`](parry3d_f64::shape::Capsule), the vocabulary
 //!   shared with `bomp-environments`).
+//! - [`fit_link_capsules`]: the arm's own links as capsules fitted to the URDF's `<collision>`
+//!   geometry (boxes, cylinders, spheres, capsules, STL/OBJ meshes), each with its over-reach.
 //! - [`RobotSpec`]: the `[robot]` section of a workcell file, which builds a [`LoadedRobot`].
 //!
 //! Not here: dynamics (torques), collision environments (see `bomp-environments`), planning.
@@ -34,17 +36,23 @@ mod config;
 mod dls;
 mod error;
 mod limits;
+mod links;
 mod robot;
 mod tool;
 mod ur5;
 
 pub use chain::{SerialChain, DEFAULT_ACCELERATION, DEFAULT_JERK, DEFAULT_VELOCITY};
 pub use config::{
-    Arm, ArmLoader, ArmRegistry, LimitOverrides, LoadedRobot, RobotKind, RobotSpec, UR5_REFERENCE_Q,
+    Arm, ArmLoader, ArmRegistry, LimitOverrides, LoadedRobot, RobotKind, RobotSpec,
+    UR5_COLLISION_LINKS, UR5_REFERENCE_Q,
 };
 pub use dls::{DlsIk, DlsSettings};
 pub use error::RobotError;
 pub use limits::JointLimits;
+pub use links::{
+    fit_capsule, fit_link_capsules, hand_capsules, over_reach, read_mesh_vertices, resolve_mesh,
+    FittedCapsule, LinkCapsuleSpec, PackageDirs,
+};
 pub use robot::{check_pose, check_q, nearest, InverseKinematics, Robot};
 pub use tool::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, GraspedBox, Tool};
 pub use ur5::{Ur5, UR5_A, UR5_ALPHA, UR5_D, UR5_URDF};

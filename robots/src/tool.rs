@@ -14,6 +14,25 @@ pub enum CapsuleRole {
     Tool,
     /// Part of the grasped box.
     Box,
+    /// Part of one of the arm's own links (the forearm, a wrist), fitted to its URDF geometry.
+    Link,
+}
+
+impl CapsuleRole {
+    /// Whether the shape is part of the robot itself (tool or link): such a shape may not start
+    /// in penetration, while the grasped box may start in contact with what it rests on.
+    pub fn is_robot(self) -> bool {
+        matches!(self, CapsuleRole::Tool | CapsuleRole::Link)
+    }
+
+    /// The lower-case name (`"tool"`, `"box"`, `"link"`), as written into files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CapsuleRole::Tool => "tool",
+            CapsuleRole::Box => "box",
+            CapsuleRole::Link => "link",
+        }
+    }
 }
 
 /// The link an attached shape is fixed to.

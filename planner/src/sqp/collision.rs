@@ -399,11 +399,17 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
 
     /// A short name of shape `i` for messages (`"tool capsule 0"`, `"box cuboid 0"`).
     pub fn shape_name(&self, i: usize) -> String {
-        let role = match self.shape_role(i) {
-            CapsuleRole::Tool => "tool",
-            CapsuleRole::Box => "box",
-        };
-        if i < self.capsules.len() {
+        let role = self.shape_role(i).as_str();
+        if role == "link" {
+            let link = self.link_of(i);
+            let name = self
+                .robot
+                .link_names()
+                .get(link)
+                .cloned()
+                .unwrap_or_default();
+            format!("{name} capsule {i}")
+        } else if i < self.capsules.len() {
             format!("{role} capsule {i}")
         } else {
             format!("{role} cuboid {}", i - self.capsules.len())
@@ -654,8 +660,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             .config_contacts(q0, self.activation.max(0.0))?
             .iter()
             .filter(|c| {
-                !(self.shape_role(c.shape) == CapsuleRole::Tool
-                    && c.contact.distance < -self.acceptance)
+                !(self.shape_role(c.shape).is_robot() && c.contact.distance < -self.acceptance)
             })
             .map(|c| StartContact {
                 shape: c.shape,
