@@ -1,9 +1,11 @@
 //! The capsules that bound the arm's own links: fitted to the URDF's `<collision>` geometry for
-//! the links the workcell checks, each with its over-reach. Give a workcell file to see its arm's.
+//! the links the workcell checks, each with its over-reach, and the link pairs checked for
+//! self-collision (and why the others are not). Give a workcell file to see its arm's.
 //!
 //! `cargo run --release --example link_capsules [-- my_cell.toml]`
 
 use bomp::Workcell;
+use bomp_robots::Robot;
 
 /// Prints one line per capsule (link, source, radius, segment length, over-reach).
 pub fn run(workcell: Option<&std::path::Path>) -> Result<Vec<String>, bomp::BompError> {
@@ -18,6 +20,19 @@ pub fn run(workcell: Option<&std::path::Path>) -> Result<Vec<String>, bomp::Bomp
     }
     if lines.is_empty() {
         lines.push("no link capsules (robot.collision_links = [] or no collision geometry)".into());
+    }
+    let names = cell.robot.link_names();
+    for &(a, b) in &cell.self_pairs.checked {
+        lines.push(format!(
+            "self-collision checked: {} - {}",
+            names[a], names[b]
+        ));
+    }
+    for (&(a, b), why) in &cell.self_pairs.skipped {
+        lines.push(format!(
+            "self-collision skipped: {} - {} ({why:?})",
+            names[a], names[b]
+        ));
     }
     Ok(lines)
 }

@@ -137,6 +137,9 @@ pub struct BenchRecord {
     /// QP solves of the SQP methods (`None` for the baselines): the planner's effort counted
     /// without the machine's timing noise.
     pub qp_solves: Option<usize>,
+    /// Each checked link's smallest exact distance to the scene over the verified motion (m,
+    /// capped at 0.01), in chain order; empty when not verified or no link is checked.
+    pub link_clearance: Vec<(String, f64)>,
 }
 
 /// Settings of a benchmark run.
@@ -281,6 +284,7 @@ pub fn run_method(
         let run = method.run(&input, seed)?;
         let traj = run.trajectory.as_deref();
         let (mut success, mut exact_ok, mut failed) = (false, false, Vec::new());
+        let mut link_clearance = Vec::new();
         if let (true, Some(t)) = (run.solved, traj) {
             let input = CollisionInput {
                 capsules: &pick.capsules,
@@ -299,6 +303,9 @@ pub fn run_method(
                 settings.verify_period,
                 &vs,
             )?;
+            if let Some(c) = report.checks.iter().find(|c| c.name == "links") {
+                link_clearance = c.per_link.clone();
+            }
             failed = report
                 .checks
                 .iter()
@@ -333,6 +340,7 @@ pub fn run_method(
             failed_checks: failed,
             fallback: run.fallback,
             qp_solves: run.qp_solves,
+            link_clearance,
         });
     }
     Ok(out)
@@ -580,6 +588,7 @@ pub fn blocked_records(
             }],
             fallback: false,
             qp_solves: None,
+            link_clearance: Vec::new(),
         })
         .collect()
 }

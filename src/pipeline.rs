@@ -396,7 +396,8 @@ impl ScenePlanner {
             .map_err(invalid)?
             .with_boxes(boxes)
             .map_err(invalid)?
-            .with_heightmap(map);
+            .with_heightmap(map)
+            .with_self_pairs(self.cell.self_pairs.clone());
         if let Some(g) = grasped {
             problem = problem.with_grasped_box(g).map_err(invalid)?;
         }

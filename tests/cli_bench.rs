@@ -80,6 +80,23 @@ fn bench_on_three_fixture_scenes_writes_every_methods_row() {
         if l["method"] == "bomp-cold" {
             assert_eq!(l["success"], true, "{l}");
             assert_eq!(l["jerk_limited"], true, "{l}");
+            // A verified row has the UR5's four checked links' clearances, none in penetration.
+            let links = l["link_clearance"].as_array().unwrap();
+            let names: Vec<&str> = links.iter().map(|e| e[0].as_str().unwrap()).collect();
+            assert_eq!(
+                names,
+                [
+                    "forearm_link",
+                    "wrist_1_link",
+                    "wrist_2_link",
+                    "wrist_3_link"
+                ],
+                "{l}"
+            );
+            assert!(
+                links.iter().all(|e| e[1].as_f64().unwrap() >= -0.001),
+                "{l}"
+            );
         }
     }
     std::fs::remove_dir_all(&dir).ok();

@@ -414,7 +414,12 @@ impl WarmStarter for Misleading {
 
 #[test]
 fn a_search_that_ends_infeasible_falls_back_and_says_so() {
-    let cell = cell();
+    // The tool and the box only: with the arm's links in the model as well, the SQP climbs out
+    // of this seed on its own (the links' contacts give it a way up), and the test is about the
+    // fallback.
+    let mut spec = Workcell::default();
+    spec.robot.collision_links = Some(Vec::new());
+    let cell = spec.load(std::path::Path::new(".")).unwrap();
     let pick = prepare_pick(&scene(), &cell, &PickSettings::default())
         .unwrap()
         .unwrap();

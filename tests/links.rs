@@ -92,3 +92,108 @@ fn a_forearm_in_the_way_is_planned_around_and_ignored_without_links() {
         "without link collisions the forearm should pass through the post ({d} m)"
     );
 }
+
+#[test]
+fn a_wrist_folded_into_the_upper_arm_is_a_start_in_collision_unless_the_srdf_allows_it() {
+    let dir = std::env::temp_dir().join(format!("bomp-selfcoll-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let links = [
+        "upper_arm_link",
+        "forearm_link",
+        "wrist_1_link",
+        "wrist_2_link",
+        "wrist_3_link",
+    ];
+    let load = |srdf: Option<&str>| {
+        let mut w = Workcell::default();
+        w.robot.collision_links = Some(links.map(String::from).to_vec());
+        if let Some(text) = srdf {
+            std::fs::write(dir.join("ur5.srdf"), text).unwrap();
+            w.robot.srdf = Some("ur5.srdf".into());
+        }
+        w.load(&dir).unwrap()
+    };
+    let cell = load(None);
+    // (upper arm, wrist 2) and (upper arm, wrist 3) are checked.
+    assert!(cell.self_pairs.is_checked(2, 5) && cell.self_pairs.is_checked(2, 6));
+    // Fold the elbow until a wrist's capsule is inside the upper arm's.
+    let robot = &cell.robot;
+    let caps = cell.robot_capsules();
+    let free = FreeSpaceEnv;
+    let model =
+        bomp::sqp::CollisionModel::new(robot, &free, &caps, &[], 0.0, 0.02, 0.0, 1, 0.0, 0.0)
+            .with_self_pairs(&cell.self_pairs);
+    let folded = (0..=60)
+        .map(|k| vec![0.0, -1.0, 2.2 + 0.015 * k as f64, -1.0, 1.57, 0.0])
+        .find(|q| {
+            model
+                .self_contacts(q, 0.0)
+                .unwrap()
+                .iter()
+                .any(|c| c.distance < -0.01)
+        })
+        .expect("folding the elbow brings the wrist into the upper arm");
+    let goal = vec![0.0, -1.57, 1.2, -1.2, -1.57, 0.0];
+    let plan = |cell: &bomp::LoadedWorkcell| {
+        let problem = PlanningProblem::new(
+            &cell.robot,
+            folded.clone(),
+            goal.clone(),
+            cell.robot_capsules(),
+        )
+        .unwrap()
+        .with_self_pairs(cell.self_pairs.clone());
+        Planner::new(
+            cell.robot.clone(),
+            &free,
+            ClarabelBackend::new(planner_clarabel_settings()),
+        )
+        .plan(&problem)
+        .unwrap()
+    };
+    let r = plan(&cell);
+    assert_eq!(r.status, PlanStatus::StartInCollision);
+    let detail = r.detail.unwrap();
+    assert!(
+        detail.contains("self-collision") && detail.contains("upper_arm_link"),
+        "{detail}"
+    );
+    // An SRDF that disables the upper arm against the wrists: that pair is no longer a collision.
+    let srdf = r#"<robot name="ur5">
+  <disable_collisions link1="upper_arm_link" link2="wrist_1_link" reason="User"/>
+  <disable_collisions link1="upper_arm_link" link2="wrist_2_link" reason="User"/>
+  <disable_collisions link1="upper_arm_link" link2="wrist_3_link" reason="User"/>
+  <disable_collisions link1="upper_arm_link" link2="tool0" reason="User"/>
+</robot>"#;
+    let allowed = load(Some(srdf));
+    for l in [4, 5, 6, 7] {
+        assert!(!allowed.self_pairs.is_checked(2, l));
+    }
+    let r = plan(&allowed);
+    assert!(
+        r.detail
+            .as_deref()
+            .is_none_or(|d| !d.contains("upper_arm_link")),
+        "{:?}",
+        r.detail
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// No obstacles.
+struct FreeSpaceEnv;
+impl CollisionEnv for FreeSpaceEnv {
+    fn clearance(
+        &self,
+        _: &bomp_environments::Capsule,
+        _: f64,
+    ) -> Option<bomp_environments::Clearance> {
+        None
+    }
+    fn contacts(&self, _: &QueryShape, _: f64, out: &mut Vec<bomp_environments::Contact>) {
+        out.clear();
+    }
+    fn name(&self) -> &str {
+        "free space"
+    }
+}

@@ -222,6 +222,11 @@ pub struct CollisionSettings {
     /// A grasped box penetrating the model deeper than this at the start is a start in
     /// collision, m (default: 0.05, the planner's `max_start_penetration`).
     pub max_start_penetration: f64,
+    /// Link pairs kept apart (self-collision; not in files). `None` (default): the pick's
+    /// ([`Pick::self_pairs`](bomp_planner::scene::Pick::self_pairs)) for the baselines that take
+    /// a pick, none for [`rrt_star_between`].
+    #[serde(skip)]
+    pub self_pairs: Option<bomp_robots::SelfCollisionPairs>,
 }
 
 impl Default for CollisionSettings {
@@ -233,6 +238,7 @@ impl Default for CollisionSettings {
             separation_tolerance: PAPER.separation_tolerance,
             start_contacts: true,
             max_start_penetration: PAPER.max_start_penetration,
+            self_pairs: None,
         }
     }
 }
@@ -478,6 +484,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> Checker<'a, R, E> {
             settings.tolerance,
             settings.separation_tolerance,
         );
+        if let Some(pairs) = &settings.self_pairs {
+            model = model.with_self_pairs(pairs);
+        }
         if let (Some(q0), true) = (start, settings.start_contacts) {
             model = model.with_start(q0)?;
         }

@@ -214,6 +214,10 @@ where
     R: Robot + ?Sized,
     E: CollisionEnv + ?Sized,
 {
+    let mut settings = settings.clone();
+    if settings.collision.self_pairs.is_none() {
+        settings.collision.self_pairs = Some(pick.self_pairs.clone());
+    }
     rrt_star_between(
         robot,
         env,
@@ -221,7 +225,7 @@ where
         &pick.goal,
         &pick.capsules,
         &pick.boxes,
-        settings,
+        &settings,
     )
 }
 

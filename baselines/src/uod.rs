@@ -454,6 +454,10 @@ where
             "no tool or box shapes to check for collisions",
         ));
     }
+    let mut collision = settings.collision.clone();
+    if collision.self_pairs.is_none() {
+        collision.self_pairs = Some(pick.self_pairs.clone());
+    }
     let ctx = Ctx {
         robot,
         limits,
@@ -462,7 +466,7 @@ where
             env,
             &pick.capsules,
             &pick.boxes,
-            &settings.collision,
+            &collision,
             Some(&pick.start),
         )?,
         capsules: &pick.capsules,

@@ -371,6 +371,32 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             r.detail = Some(detail);
             return Ok(r);
         }
+        let own = |q: &[f64]| -> Result<Option<String>, PlanError> {
+            let model = sqp.model();
+            Ok(model
+                .self_contacts(q, 0.0)?
+                .into_iter()
+                .filter(|c| c.distance < -tol)
+                .min_by(|a, b| a.distance.total_cmp(&b.distance))
+                .map(|c| {
+                    format!(
+                        "{} penetrates by {:.4} m (inflated by {} m)",
+                        model.self_pair_name(c.pair),
+                        -c.distance,
+                        settings.inflation
+                    )
+                }))
+        };
+        if let Some(detail) = own(problem.start())? {
+            let mut r = finish(PlanStatus::StartInCollision, None, sqp.stats, metrics, None);
+            r.detail = Some(format!("{detail} at the start"));
+            return Ok(r);
+        }
+        if let Some(detail) = own(problem.goal())? {
+            let mut r = finish(PlanStatus::GoalInCollision, None, sqp.stats, metrics, None);
+            r.detail = Some(format!("{detail} at the goal"));
+            return Ok(r);
+        }
         if settings.start_contacts {
             if let Some((shape, obstacle, depth)) = sqp
                 .model()

@@ -28,6 +28,7 @@ pub struct PlanningProblem {
     grasp: Option<GraspRecord>,
     heightmap: Option<HeightMap>,
     grasped: Option<GraspedBox>,
+    self_pairs: Option<bomp_robots::SelfCollisionPairs>,
 }
 
 impl PlanningProblem {
@@ -80,6 +81,7 @@ impl PlanningProblem {
             grasp: None,
             heightmap: None,
             grasped: None,
+            self_pairs: None,
         })
     }
 
@@ -148,5 +150,16 @@ impl PlanningProblem {
     /// The grasp record, if any.
     pub fn grasp(&self) -> Option<&GraspRecord> {
         self.grasp.as_ref()
+    }
+    /// The link pairs checked for self-collision, if attached.
+    pub fn self_pairs(&self) -> Option<&bomp_robots::SelfCollisionPairs> {
+        self.self_pairs.as_ref()
+    }
+    /// Attaches the link pairs checked for self-collision (the workcell's
+    /// [`self_pairs`](crate::LoadedWorkcell::self_pairs)): the planner keeps the capsules of
+    /// every checked pair of links apart.
+    pub fn with_self_pairs(mut self, pairs: bomp_robots::SelfCollisionPairs) -> Self {
+        self.self_pairs = Some(pairs);
+        self
     }
 }

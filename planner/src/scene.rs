@@ -451,6 +451,8 @@ pub struct Pick {
     pub grasped: GraspedBox,
     /// Cells removed by carving.
     pub carved: Vec<(usize, usize)>,
+    /// The link pairs checked for self-collision (the workcell's).
+    pub self_pairs: bomp_robots::SelfCollisionPairs,
 }
 
 impl Pick {
@@ -467,6 +469,7 @@ impl Pick {
         .with_grasp(self.grasp.clone())
         .with_heightmap(self.heightmap.clone())
         .with_grasped_box(self.grasped)
+        .map(|p| p.with_self_pairs(self.self_pairs.clone()))
     }
 }
 
@@ -898,6 +901,7 @@ pub fn prepare_pick_with_images(
             grasp,
             grasped,
             carved,
+            self_pairs: cell.self_pairs.clone(),
         }));
     }
     Ok(Err(PickFailure::NoFeasibleGrasp { reasons }))

@@ -29,6 +29,10 @@ pub struct Check {
     pub bound: f64,
     /// What the value means.
     pub detail: String,
+    /// For the `links` check: each checked link's smallest exact distance (m, capped at 0.01),
+    /// in chain order; empty for the other checks.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_link: Vec<(String, f64)>,
 }
 
 /// The outcome of a verification.
@@ -80,6 +84,7 @@ fn check(
         value,
         bound,
         detail: detail.into(),
+        per_link: Vec::new(),
     }
 }
 
@@ -391,6 +396,24 @@ pub fn collision_checks(
         None => "grasped box".to_string(),
     };
     let mut link_min = f64::INFINITY;
+    let mut per_link: Vec<(String, f64)> = Vec::new();
+    for c in &tools {
+        if c.role == CapsuleRole::Link {
+            let l = robot.link_names()[c.link.index(robot)].clone();
+            if !per_link.iter().any(|(n, _)| *n == l) {
+                per_link.push((l, 0.01));
+            }
+        }
+    }
+    // Self-collision: the robot's capsules on link pairs the workcell checks.
+    let own_pairs: Vec<(usize, usize)> = (0..tools.len())
+        .flat_map(|i| (i + 1..tools.len()).map(move |j| (i, j)))
+        .filter(|&(i, j)| {
+            cell.self_pairs
+                .is_checked(tools[i].link.index(robot), tools[j].link.index(robot))
+        })
+        .collect();
+    let (mut own_min, mut t_own, mut pair_own) = (f64::INFINITY, t0, String::new());
     let mut buf = Vec::new();
     // Pre-existing contacts: pairs closer than the planner's activation distance at t = 0 (the
     // box on its support, against a neighbour or a wall). Each may come no closer than it was —
@@ -417,19 +440,31 @@ pub fn collision_checks(
     let mut min_d = f64::INFINITY;
     for &time in times {
         q_at(time, &mut q);
+        let shapes = shapes_at(&q)?;
+        for &(i, j) in &own_pairs {
+            if let (VerifyShape::Capsule(a), VerifyShape::Capsule(b)) = (&shapes[i], &shapes[j]) {
+                let d = bomp_robots::capsule_distance(a, b);
+                if d < own_min {
+                    own_min = d;
+                    t_own = time;
+                    pair_own = format!("{} vs {}", name(i), name(j));
+                }
+            }
+        }
         exact.contacts(
-            &shapes_at(&q)?,
+            &shapes,
             grasped.map(|(i, _)| i),
             dt.max(0.0) + 0.01,
             &mut buf,
         );
         for p in &buf {
             min_d = min_d.min(p.distance);
-            if tools
-                .get(p.query)
-                .is_some_and(|c| c.role == CapsuleRole::Link)
-            {
+            if let Some(c) = tools.get(p.query).filter(|c| c.role == CapsuleRole::Link) {
                 link_min = link_min.min(p.distance);
+                let l = &robot.link_names()[c.link.index(robot)];
+                if let Some(e) = per_link.iter_mut().find(|(n, _)| n == l) {
+                    e.1 = e.1.min(p.distance);
+                }
             }
             let m = p.distance - allowed(p.query, p.obstacle) + dt;
             if m < worst_exact {
@@ -452,7 +487,11 @@ pub fn collision_checks(
     Ok(vec![
         check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (inflated by {} m, accepted down to −{} m) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})", input.inflation, input.inflation)),
         check("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
-        check("links", link_min.min(0.01), -0.001, link_min >= -0.001, format!("smallest exact signed distance (m) of the arm's {} link capsule(s) ({}) to the boxes, the walls, the rim and the floor, capped at 0.01", cell.link_capsules.len(), link_list(cell))),
+        check("self-collision", own_min.min(1.0), 0.0, own_min >= -dt, format!("smallest distance (m) between the robot's capsules on the {} link pair(s) checked for self-collision (adjacent, SRDF-disabled and never- or always-touching pairs are not); worst {} at t = {t_own:.3} s", own_pairs.len(), if pair_own.is_empty() { "none".to_string() } else { pair_own })),
+        Check {
+            per_link,
+            ..check("links", link_min.min(0.01), -0.001, link_min >= -0.001, format!("smallest exact signed distance (m) of the arm's {} link capsule(s) ({}) to the boxes, the walls, the rim and the floor, capped at 0.01", cell.link_capsules.len(), link_list(cell)))
+        },
     ])
 }
 

@@ -196,6 +196,9 @@ pub struct LoadedWorkcell {
     /// The capsules bounding the arm's own links (see [`RobotSpec::link_capsules`]), each in
     /// its link's frame, with its source and over-reach.
     pub link_capsules: Vec<bomp_robots::FittedCapsule>,
+    /// The link pairs whose capsules are kept apart (self-collision; see
+    /// [`RobotSpec::self_pairs`]).
+    pub self_pairs: bomp_robots::SelfCollisionPairs,
 }
 
 impl LoadedWorkcell {
@@ -260,11 +263,20 @@ impl Workcell {
         self.boxes.validate()?;
         let (robot, reference_q) = self.robot.load_with(registry, base_dir)?;
         let link_capsules = self.robot.link_capsules(robot.link_names(), base_dir)?;
+        let mut capsules = self.tool.capsules();
+        capsules.extend(link_capsules.iter().map(|f| f.attached()));
+        let self_pairs = self.robot.self_pairs(
+            &robot,
+            &capsules,
+            base_dir,
+            crate::PlannerSettings::default().inflation,
+        )?;
         Ok(LoadedWorkcell {
             spec: self.clone(),
             robot,
             reference_q,
             link_capsules,
+            self_pairs,
         })
     }
 

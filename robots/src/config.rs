@@ -226,6 +226,14 @@ pub struct RobotSpec {
     /// Folders of `package://NAME/…` mesh paths, `NAME = "dir"` relative to the workcell file
     /// (default: none; an unnamed package is looked up beside the URDF).
     pub package_dirs: PackageDirs,
+    /// Whether the robot's capsules on non-adjacent links are kept apart (default: true).
+    pub self_collision: bool,
+    /// An SRDF whose `<disable_collisions>` pairs are not checked, relative to the workcell file
+    /// (default: none: the pairs come from sampling alone).
+    pub srdf: Option<PathBuf>,
+    /// Random configurations sampled to find the link pairs never or always in contact, which
+    /// are not checked (default: 2000; 0 keeps every non-adjacent pair).
+    pub self_collision_samples: usize,
 }
 
 impl Default for RobotSpec {
@@ -240,6 +248,9 @@ impl Default for RobotSpec {
             collision_links: None,
             link_capsules: Vec::new(),
             package_dirs: PackageDirs::new(),
+            self_collision: true,
+            srdf: None,
+            self_collision_samples: 2000,
         }
     }
 }
@@ -343,10 +354,47 @@ impl RobotSpec {
         out.extend(hand.into_iter().filter(|h| {
             self.collision_links
                 .as_ref()
-                .is_none_or(|c| c.iter().any(|n| *n == h.link_name))
+                .is_none_or(|c| c.contains(&h.link_name))
         }));
         out.sort_by_key(|f| f.link);
         Ok(out)
+    }
+}
+
+impl RobotSpec {
+    /// The link pairs checked for self-collision among the links that carry `capsules` (the
+    /// tool's and the links'): see [`self_collision_pairs`](crate::self_collision_pairs); none
+    /// when [`RobotSpec::self_collision`] is off. `inflation` (m) is the planner's.
+    pub fn self_pairs(
+        &self,
+        robot: &dyn Robot,
+        capsules: &[crate::AttachedCapsule],
+        base_dir: &Path,
+        inflation: f64,
+    ) -> Result<crate::SelfCollisionPairs, RobotError> {
+        if !self.self_collision {
+            return Ok(crate::SelfCollisionPairs::default());
+        }
+        let srdf = match &self.srdf {
+            Some(rel) => {
+                let path = base_dir.join(rel);
+                let text = std::fs::read_to_string(&path).map_err(|e| RobotError::Config {
+                    message: format!("robot.srdf: cannot read '{}': {e}", path.display()),
+                })?;
+                crate::srdf_disabled_pairs(&text).map_err(|e| RobotError::Config {
+                    message: format!("robot.srdf '{}': {e}", path.display()),
+                })?
+            }
+            None => Vec::new(),
+        };
+        crate::self_collision_pairs(
+            robot,
+            capsules,
+            &srdf,
+            self.self_collision_samples,
+            0x5e1f_c011,
+            inflation,
+        )
     }
 }
 

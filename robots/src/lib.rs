@@ -38,6 +38,7 @@ mod error;
 mod limits;
 mod links;
 mod robot;
+mod selfcoll;
 mod tool;
 mod ur5;
 
@@ -54,5 +55,9 @@ pub use links::{
     FittedCapsule, LinkCapsuleSpec, PackageDirs,
 };
 pub use robot::{check_pose, check_q, nearest, InverseKinematics, Robot};
+pub use selfcoll::{
+    capsule_distance, segment_closest, self_collision_pairs, srdf_disabled_pairs,
+    SelfCollisionPairs, SkipReason,
+};
 pub use tool::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, GraspedBox, Tool};
 pub use ur5::{Ur5, UR5_A, UR5_ALPHA, UR5_D, UR5_URDF};

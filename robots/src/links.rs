@@ -488,9 +488,8 @@ pub fn hand_capsules(
                         chain_links.join(", ")
                     ),
                 })?;
-            if !s.a.iter().chain(&s.b).all(|x| x.is_finite())
-                || !(s.radius.is_finite() && s.radius > 0.0)
-            {
+            let finite = s.a.iter().chain(&s.b).all(|x| x.is_finite());
+            if !(finite && s.radius.is_finite() && s.radius > 0.0) {
                 return Err(RobotError::Config {
                     message: format!(
                         "robot.link_capsules[{k}]: a, b must be finite and radius finite and > 0 (m)"

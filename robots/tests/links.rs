@@ -288,3 +288,95 @@ fn a_missing_or_unreadable_mesh_names_the_element() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The UR5's tool and link capsules (tool length 0.55 m, radius 0.015 m).
+fn ur5_capsules(spec: &RobotSpec) -> Vec<bomp_robots::AttachedCapsule> {
+    let ur5 = Ur5::new();
+    let mut caps = bomp_robots::Tool::default().capsules();
+    caps.extend(
+        spec.link_capsules(ur5.link_names(), Path::new("."))
+            .unwrap()
+            .iter()
+            .map(|f| f.attached()),
+    );
+    caps
+}
+
+#[test]
+fn self_collision_pairs_skip_adjacent_links_and_honour_the_srdf() {
+    let ur5 = Ur5::new();
+    let spec = RobotSpec {
+        collision_links: Some(
+            [
+                "upper_arm_link",
+                "forearm_link",
+                "wrist_1_link",
+                "wrist_2_link",
+                "wrist_3_link",
+            ]
+            .map(String::from)
+            .to_vec(),
+        ),
+        ..RobotSpec::default()
+    };
+    let caps = ur5_capsules(&spec);
+    let pairs = bomp_robots::self_collision_pairs(&ur5, &caps, &[], 2000, 1, 0.01).unwrap();
+    // Adjacent links (and tool0, fixed to wrist 3, with wrist 3 and wrist 2) are never checked.
+    for (a, b) in [(2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (5, 7)] {
+        assert!(!pairs.is_checked(a, b), "({a}, {b}) is adjacent: {pairs:?}");
+        assert_eq!(pairs.skipped[&(a, b)], bomp_robots::SkipReason::Adjacent);
+    }
+    // The nozzle can swing into the upper arm and the forearm: checked.
+    assert!(
+        pairs.is_checked(2, 7) && pairs.is_checked(3, 7),
+        "{pairs:?}"
+    );
+    // The same again is the same (seeded); an SRDF pair is skipped for that reason.
+    assert_eq!(
+        pairs,
+        bomp_robots::self_collision_pairs(&ur5, &caps, &[], 2000, 1, 0.01).unwrap()
+    );
+    let srdf = r#"<?xml version="1.0"?>
+<robot name="ur5">
+  <disable_collisions link1="forearm_link" link2="tool0" reason="User"/>
+  <disable_collisions link1="some_other_link" link2="tool0" reason="Never"/>
+</robot>"#;
+    let disabled = bomp_robots::srdf_disabled_pairs(srdf).unwrap();
+    assert_eq!(disabled.len(), 2);
+    let with = bomp_robots::self_collision_pairs(&ur5, &caps, &disabled, 2000, 1, 0.01).unwrap();
+    assert!(!with.is_checked(3, 7));
+    assert_eq!(with.skipped[&(3, 7)], bomp_robots::SkipReason::Srdf);
+    assert!(with.is_checked(2, 7));
+    // A broken SRDF names the line.
+    let e =
+        bomp_robots::srdf_disabled_pairs("<robot>\n  <disable_collisions link1=\"a\"/>\n</robot>")
+            .unwrap_err()
+            .to_string();
+    assert!(e.contains("line 2") && e.contains("link2"), "{e}");
+    let e = bomp_robots::srdf_disabled_pairs("<robot>\n<oops></robot>")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not well-formed"), "{e}");
+}
+
+#[test]
+fn segment_closest_points_match_a_dense_search() {
+    runner(64)
+        .run(&proptest::array::uniform12(-1.0f64..1.0), |v| {
+            let p = |i: usize| Point3::new(v[i], v[i + 1], v[i + 2]);
+            let (a0, a1, b0, b1) = (p(0), p(3), p(6), p(9));
+            let (x, y) = bomp_robots::segment_closest(&a0, &a1, &b0, &b1);
+            let d = (x - y).norm();
+            let mut best = f64::INFINITY;
+            for i in 0..=200 {
+                for j in 0..=200 {
+                    let s = a0 + (a1 - a0) * (i as f64 / 200.0);
+                    let t = b0 + (b1 - b0) * (j as f64 / 200.0);
+                    best = best.min((s - t).norm());
+                }
+            }
+            prop_assert!(d <= best + 1e-12 && d >= best - 0.02, "{d} vs {best}");
+            Ok(())
+        })
+        .unwrap();
+}

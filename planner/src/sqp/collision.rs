@@ -205,6 +205,8 @@ pub struct WorstPair {
     pub wall: bool,
     /// Whether the obstacle is a pure support of the box (what it rests on).
     pub support: bool,
+    /// For a self-collision pair: the other shape (then `obstacle` is the pair's index).
+    pub other_shape: Option<usize>,
 }
 
 /// Everything needed to evaluate collision costs: robot, environment, attached shapes, and the
@@ -238,6 +240,25 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     /// Lift points `(shape, point in the link frame, world position at the start)`: the corners
     /// of every box shape that starts touching a neighbour (see [`CollisionModel::with_start`]).
     pub lift_points: Vec<(usize, Point3<f64>, Point3<f64>)>,
+    /// Self-collision pairs `(i, j)` of capsule shapes on links checked against each other (see
+    /// [`CollisionModel::with_self_pairs`]); each is kept apart like an obstacle pair, with the
+    /// point Jacobians of both links.
+    pub self_pairs: Vec<(usize, usize)>,
+}
+
+/// The closest approach of a self-collision pair at one configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfContact {
+    /// Index into [`CollisionModel::self_pairs`].
+    pub pair: usize,
+    /// Signed distance with the inflation counted once (as for an obstacle pair), m.
+    pub distance: f64,
+    /// Closest point on the first shape's segment (world), m.
+    pub point_a: Point3<f64>,
+    /// Closest point on the second shape's segment (world), m.
+    pub point_b: Point3<f64>,
+    /// Unit direction from the second to the first (the distance grows along it), world.
+    pub normal: Vector3<f64>,
 }
 
 /// The translational point Jacobian of one link as an affine map of the point:
@@ -316,7 +337,77 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             start_contacts: Vec::new(),
             lift_tolerance: 0.0,
             lift_points: Vec::new(),
+            self_pairs: Vec::new(),
         }
+    }
+
+    /// The model with self-collision pairs: every two capsule shapes whose links `pairs` checks
+    /// against each other (the grasped box's cuboid is not in a self pair).
+    pub fn with_self_pairs(mut self, pairs: &bomp_robots::SelfCollisionPairs) -> Self {
+        let nc = self.capsules.len();
+        let mut out = Vec::new();
+        for i in 0..nc {
+            for j in i + 1..nc {
+                if pairs.is_checked(self.link_of(i), self.link_of(j)) {
+                    out.push((i, j));
+                }
+            }
+        }
+        self.self_pairs = out;
+        self
+    }
+
+    /// The self contact of pair `p` among `shapes` (the world shapes at one configuration).
+    fn self_contact(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        p: usize,
+    ) -> SelfContact {
+        let (i, j) = self.self_pairs[p];
+        let (QueryShape::Capsule(a), QueryShape::Capsule(b)) = (&shapes[i].0, &shapes[j].0) else {
+            unreachable!("self pairs are between capsules")
+        };
+        let (pa, pb) =
+            bomp_robots::segment_closest(&a.segment.a, &a.segment.b, &b.segment.a, &b.segment.b);
+        let d = pa - pb;
+        let len = d.norm();
+        let normal = if len > 1e-12 { d / len } else { Vector3::z() };
+        // Both shapes carry the inflation; a self pair counts it once, as an obstacle pair does
+        // (accepted down to −acceptance: the real capsules do not touch).
+        SelfContact {
+            pair: p,
+            distance: len - a.radius - b.radius + self.inflation,
+            point_a: pa,
+            point_b: pb,
+            normal,
+        }
+    }
+
+    /// Every self-collision pair's contact at `q` closer than `max_distance` (inflated).
+    pub fn self_contacts(
+        &self,
+        q: &[f64],
+        max_distance: f64,
+    ) -> Result<Vec<SelfContact>, PlanError> {
+        if self.self_pairs.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        self.world_shapes(q, &mut shapes)?;
+        Ok((0..self.self_pairs.len())
+            .map(|p| self.self_contact(&shapes, p))
+            .filter(|c| c.distance < max_distance)
+            .collect())
+    }
+
+    /// `"<shape> vs <shape> (self-collision)"` for reports.
+    pub fn self_pair_name(&self, p: usize) -> String {
+        let (i, j) = self.self_pairs[p];
+        format!(
+            "{} vs {} (self-collision)",
+            self.shape_name(i),
+            self.shape_name(j)
+        )
     }
 
     /// The model with the start contacts at `q0` ([`CollisionModel::find_start_contacts`]) and,
@@ -554,6 +645,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
 
     /// One line on `w` for reports: which shape against what, when, and by how much.
     pub fn describe(&self, w: &WorstPair) -> String {
+        if let Some(o) = w.other_shape {
+            return format!(
+                "{} vs {} (self-collision) at t = {:.3} s: distance {:.4} m, margin {:.4} m",
+                self.shape_name(w.shape),
+                self.shape_name(o),
+                w.time,
+                w.distance,
+                w.margin
+            );
+        }
         let what = if w.wall {
             "a wall"
         } else if w.support {
@@ -645,11 +746,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     /// by their own rule); capped at `activation + acceptance`.
     pub fn config_margin(&self, q: &[f64]) -> Result<f64, PlanError> {
         let cap = self.activation + self.acceptance;
+        let own = self
+            .self_contacts(q, self.activation.max(0.0))?
+            .iter()
+            .map(|c| c.distance + self.acceptance)
+            .fold(cap, f64::min);
         Ok(self
             .config_contacts(q, self.activation.max(0.0))?
             .iter()
             .map(|c| self.margin_of(c.shape, &c.contact, &c.pose_world_link))
-            .fold(cap, f64::min))
+            .fold(own, f64::min))
     }
 
     /// The start contacts at `q0`: every pair closer than the activation distance, except a
@@ -690,6 +796,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     ) -> Result<(f64, f64, f64), PlanError> {
         let n = seg.q0.len();
         let ns = self.num_shapes();
+        // One weight per (sample, shape), then one per (sample, self pair).
+        let slots = ns + self.self_pairs.len();
         let k_total = self.samples;
         let mut q = vec![0.0; n];
         let mut qd = vec![0.0; n];
@@ -722,7 +830,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             self.world_shapes(&q, &mut shapes)?;
             jac_cache.clear();
             for (si, (shape, link, pose_link)) in shapes.iter().enumerate() {
-                let idx = (k - 1) * ns + si;
+                let idx = (k - 1) * slots + si;
                 self.env.contacts(shape, self.activation, &mut contacts);
                 let Some(closest) = contacts
                     .iter()
@@ -803,6 +911,65 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                             g[2 * n + i] += b[2] * dq;
                             g[3 * n + i] += b[3] * dt * dq;
                         }
+                    }
+                }
+            }
+            // Self-collision pairs: d = |p_a − p_b| − r_a − r_b, ∂d/∂q = nᵀ (J_a(p_a) − J_b(p_b)).
+            for p in 0..self.self_pairs.len() {
+                let idx = (k - 1) * slots + ns + p;
+                let c = self.self_contact(&shapes, p);
+                if c.distance >= self.activation {
+                    if let Some(w) = weights_out.as_deref_mut() {
+                        w.push(self.speed_floor / k_total as f64);
+                    }
+                    continue;
+                }
+                min_d = min_d.min(c.distance);
+                min_margin = min_margin.min(c.distance + self.acceptance);
+                let (si, sj) = self.self_pairs[p];
+                let (la, lb) = (shapes[si].1, shapes[sj].1);
+                let mut jacs: [Option<usize>; 2] = [None, None];
+                if need_jac {
+                    for (slot, link) in jacs.iter_mut().zip([la, lb]) {
+                        let pos = match jac_cache.iter().position(|(l, _)| *l == link) {
+                            Some(p) => p,
+                            None => {
+                                jac_cache.push((link, LinkJacobian::new(self.robot, &q, link)?));
+                                jac_cache.len() - 1
+                            }
+                        };
+                        *slot = Some(pos);
+                    }
+                }
+                let w = match weights {
+                    Some(w) => w[idx],
+                    None => {
+                        let rel = match jacs {
+                            [Some(a), Some(b)] => {
+                                jac_cache[a].1.point_velocity(&c.point_a, &qd)
+                                    - jac_cache[b].1.point_velocity(&c.point_b, &qd)
+                            }
+                            _ => Vector3::zeros(),
+                        };
+                        let w = (rel.norm() + self.speed_floor) / k_total as f64;
+                        if let Some(wo) = weights_out.as_deref_mut() {
+                            wo.push(w);
+                        }
+                        w
+                    }
+                };
+                let viol = self.activation - c.distance;
+                value += w * viol;
+                if let (Some(g), [Some(a), Some(bj)]) = (grad.as_deref_mut(), jacs) {
+                    let (ja, jb) = (&jac_cache[a].1, &jac_cache[bj].1);
+                    for i in 0..n {
+                        let dd = ja.directional(i, &c.point_a, &c.normal)
+                            - jb.directional(i, &c.point_b, &c.normal);
+                        let dq = -w * dd;
+                        g[i] += b[0] * dq;
+                        g[n + i] += b[1] * dt * dq;
+                        g[2 * n + i] += b[2] * dq;
+                        g[3 * n + i] += b[3] * dt * dq;
                     }
                 }
             }
@@ -903,6 +1070,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                                 start_contact: self.is_start_contact(si, c.obstacle),
                                 wall: c.wall,
                                 support: c.support,
+                                other_shape: None,
                             });
                         }
                         out.min_margin = out.min_margin.min(m);
@@ -910,6 +1078,28 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                             out.min_clearance = out.min_clearance.min(c.distance);
                         }
                     }
+                }
+                for p in 0..self.self_pairs.len() {
+                    let c = self.self_contact(&shapes, p);
+                    if c.distance >= look {
+                        continue;
+                    }
+                    let m = c.distance + self.acceptance;
+                    if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
+                        out.worst = Some(WorstPair {
+                            shape: self.self_pairs[p].0,
+                            obstacle: p,
+                            time: (t as f64 + k as f64 / samples as f64) * traj.t_step,
+                            margin: m,
+                            distance: c.distance,
+                            start_contact: false,
+                            wall: false,
+                            support: false,
+                            other_shape: Some(self.self_pairs[p].1),
+                        });
+                    }
+                    out.min_margin = out.min_margin.min(m);
+                    out.min_clearance = out.min_clearance.min(c.distance);
                 }
             }
         }

@@ -146,6 +146,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             settings.separation_tolerance,
         );
         model.lift_tolerance = settings.lift_tolerance;
+        if let Some(pairs) = problem.self_pairs() {
+            model = model.with_self_pairs(pairs);
+        }
         Self {
             model,
             backend,
