@@ -197,3 +197,153 @@ impl CollisionEnv for FreeSpaceEnv {
         "free space"
     }
 }
+
+#[test]
+fn self_collision_gradients_match_finite_differences() {
+    use bomp::sqp::SegmentEnds;
+    use bomp::JacobianMode;
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let mut w = Workcell::default();
+    w.robot.collision_links = Some(
+        [
+            "upper_arm_link",
+            "forearm_link",
+            "wrist_1_link",
+            "wrist_2_link",
+            "wrist_3_link",
+        ]
+        .map(String::from)
+        .to_vec(),
+    );
+    let cell = w.load(std::path::Path::new(".")).unwrap();
+    let caps = cell.robot_capsules();
+    let free = FreeSpaceEnv;
+    // Activation 5 cm: around a folded elbow the wrist and the nozzle are within it of the arm.
+    let model = bomp::sqp::CollisionModel::new(
+        &cell.robot,
+        &free,
+        &caps,
+        &[],
+        0.01,
+        0.05,
+        0.1,
+        20,
+        0.01,
+        0.001,
+    )
+    .with_self_pairs(&cell.self_pairs);
+    assert!(!model.self_pairs.is_empty());
+    let base = [0.0, -1.0, 2.45, -1.0, 1.57, 0.0];
+    let mut runner = TestRunner::new_with_rng(
+        Config {
+            cases: 48,
+            failure_persistence: None,
+            ..Config::default()
+        },
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[3; 32]),
+    );
+    let compared = std::cell::Cell::new(0);
+    runner
+        .run(
+            &(
+                proptest::collection::vec(-0.25f64..0.25, 12),
+                proptest::collection::vec(-1.0f64..1.0, 12),
+                0.05f64..0.15,
+            ),
+            |(dq, v, dt)| {
+                let q0: Vec<f64> = base.iter().zip(&dq[..6]).map(|(a, b)| a + b).collect();
+                let q1: Vec<f64> = base.iter().zip(&dq[6..]).map(|(a, b)| a + b).collect();
+                let ends = SegmentEnds {
+                    q0: &q0,
+                    v0: &v[..6],
+                    q1: &q1,
+                    v1: &v[6..],
+                };
+                let an = model
+                    .segment_cost(ends, dt, JacobianMode::Analytic, 1e-6)
+                    .unwrap();
+                let fd = model
+                    .segment_cost(ends, dt, JacobianMode::FiniteDifference, 1e-6)
+                    .unwrap();
+                prop_assert!((an.value - fd.value).abs() < 1e-12);
+                let norm = an.grad.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if norm > 1e-6 {
+                    let diff = an
+                        .grad
+                        .iter()
+                        .zip(&fd.grad)
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                    // Capsule distances are smooth except where the closest points jump between
+                    // segment ends (a kink); 1e-4 relative leaves room for those few samples.
+                    prop_assert!(
+                        diff / norm < 1e-4,
+                        "relative gradient error {}",
+                        diff / norm
+                    );
+                    compared.set(compared.get() + 1);
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+    assert!(
+        compared.get() >= 24,
+        "only {} of 48 segments had a self contact",
+        compared.get()
+    );
+}
+
+#[test]
+fn package_paths_resolve_through_package_dir_flags() {
+    let dir = std::env::temp_dir().join(format!("bomp-pkgdir-{}", std::process::id()));
+    let pkg = dir.join("elsewhere/my_arm_description");
+    std::fs::create_dir_all(pkg.join("meshes")).unwrap();
+    // A one-triangle mesh for the second link.
+    std::fs::write(
+        pkg.join("meshes/l2.obj"),
+        "v 0 0 0\nv 0.3 0 0\nv 0 0.05 0.02\nf 1 2 3\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("arm.urdf"),
+        r#"<robot name="two">
+  <link name="base_link"/><link name="l1"/>
+  <link name="l2"><collision><geometry><mesh filename="package://my_arm_description/meshes/l2.obj"/></geometry></collision></link>
+  <link name="tool0"/>
+  <joint name="j1" type="revolute"><parent link="base_link"/><child link="l1"/><origin xyz="0 0 0.2"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="2"/></joint>
+  <joint name="fix" type="fixed"><parent link="l2"/><child link="tool0"/><origin xyz="0.3 0 0"/></joint>
+</robot>"#,
+    )
+    .unwrap();
+    let cell_file = dir.join("cell.toml");
+    std::fs::write(
+        &cell_file,
+        "[robot]\nmodel = \"urdf\"\nurdf = \"arm.urdf\"\n",
+    )
+    .unwrap();
+    let arg = |dirs: Vec<String>| bomp::cli::WorkcellArg {
+        workcell: Some(cell_file.clone()),
+        package_dirs: dirs,
+    };
+    // Not beside the URDF, so without the flag the mesh is not found, and the message says how.
+    let e = arg(Vec::new()).load().unwrap_err().to_string();
+    assert!(e.contains("l2") && e.contains("NAME=DIR"), "{e}");
+    let e = arg(vec!["my_arm_description".into()])
+        .load()
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--package-dir") && e.contains("NAME=DIR"), "{e}");
+    let cell = arg(vec![format!(
+        "my_arm_description={}",
+        dir.join("elsewhere/my_arm_description").display()
+    )])
+    .load()
+    .unwrap();
+    assert_eq!(cell.link_capsules.len(), 1);
+    assert_eq!(cell.link_capsules[0].link_name, "l2");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use super::{progress, write_atomic, WorkcellArg};
 use crate::bench::{bench_scenes, markdown_table, scene_files, BenchSettings, Method};
 use crate::scene::BoxModel;
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp bench`.
 #[derive(Debug, clap::Args)]
@@ -66,7 +66,7 @@ pub(super) fn run(
         .split(',')
         .map(|m| Method::parse(m.trim()))
         .collect::<Result<_, _>>()?;
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let mut files = scene_files(&args.scenes)?;
     if let Some(n) = args.limit {
         files.truncate(n);

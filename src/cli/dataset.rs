@@ -7,7 +7,7 @@ use crate::dataset::{generate, inspect, DatasetSettings, Shard, DEFAULT_CHUNK};
 use crate::scenegen::ScenegenSettings;
 use bomp_robots::Robot;
 
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp dataset`.
 #[derive(Debug, clap::Args)]
@@ -83,7 +83,7 @@ pub(super) fn run(
     };
     match args.command {
         DatasetCommand::Generate(a) => {
-            let cell = Workcell::load_optional(a.workcell.workcell.as_deref())?;
+            let cell = a.workcell.load()?;
             let scenegen = ScenegenSettings::from_json_file(a.settings.as_deref())?;
             scenegen.validate()?;
             let shard = Shard::resolve(a.shard.as_deref(), a.shards, |k| std::env::var(k).ok())?;
@@ -136,7 +136,7 @@ pub(super) fn run(
             w(out, format!("wrote      {}", a.out.display()))
         }
         DatasetCommand::Inspect(a) => {
-            let cell = Workcell::load_optional(a.workcell.workcell.as_deref())?;
+            let cell = a.workcell.load()?;
             let m0 = crate::dataset::read_manifest(&a.dir)?;
             // The duration ratio needs the dataset's own limits: only with its workcell.
             let limits = (crate::dataset::workcell_digest(&cell)? == m0.workcell_digest)

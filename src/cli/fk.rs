@@ -3,7 +3,7 @@
 use bomp_robots::Robot;
 
 use super::{parse_list, pose_to_array, write_json, WorkcellArg};
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp fk`.
 #[derive(Debug, clap::Args)]
@@ -16,7 +16,7 @@ pub struct FkArgs {
 }
 
 pub(super) fn run(args: FkArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let q = parse_list("--q", &args.q)?;
     let pose = cell.robot.tip_pose(&q)?;
     write_json(

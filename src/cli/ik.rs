@@ -4,7 +4,7 @@ use bomp_robots::InverseKinematics;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use super::{parse_list, write_json, WorkcellArg};
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp ik`.
 #[derive(Debug, clap::Args)]
@@ -39,7 +39,7 @@ pub fn pose_from_array(flag: &str, v: &[f64]) -> Result<Isometry3<f64>, BompErro
 }
 
 pub(super) fn run(args: IkArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let pose = pose_from_array("--pose", &parse_list("--pose", &args.pose)?)?;
     let solutions = cell.robot.solve_all(&pose)?;
     if solutions.is_empty() {

@@ -118,6 +118,49 @@ pub struct WorkcellArg {
     /// Workcell TOML file (default: the built-in UR5 cell).
     #[arg(long, value_name = "FILE")]
     pub workcell: Option<PathBuf>,
+    /// Where a URDF's `package://NAME/…` meshes are: `NAME=DIR` (repeatable; beside the
+    /// workcell's own `[robot.package_dirs]`, which it overrides for the same name).
+    #[arg(long = "package-dir", value_name = "NAME=DIR")]
+    pub package_dirs: Vec<String>,
+}
+
+impl WorkcellArg {
+    /// The workcell file (or the built-in cell) with the `--package-dir` folders, loaded.
+    pub fn load(&self) -> Result<crate::LoadedWorkcell, BompError> {
+        if self.package_dirs.is_empty() {
+            return crate::Workcell::load_optional(self.workcell.as_deref());
+        }
+        let (mut spec, dir) = match &self.workcell {
+            Some(p) => (
+                crate::Workcell::from_file(p)?,
+                p.parent()
+                    .unwrap_or_else(|| std::path::Path::new("."))
+                    .to_path_buf(),
+            ),
+            None => (crate::Workcell::default(), PathBuf::from(".")),
+        };
+        let cwd = std::env::current_dir().map_err(|source| BompError::Io {
+            action: "find the current folder for",
+            path: PathBuf::from("."),
+            source,
+        })?;
+        for entry in &self.package_dirs {
+            let Some((name, folder)) = entry
+                .split_once('=')
+                .filter(|(n, d)| !n.is_empty() && !d.is_empty())
+            else {
+                return Err(BompError::invalid(
+                    "--package-dir",
+                    format!("'{entry}': write NAME=DIR, e.g. ur_description=../ur_description"),
+                ));
+            };
+            // Relative to where the command runs, not to the workcell file.
+            spec.robot
+                .package_dirs
+                .insert(name.to_string(), cwd.join(folder));
+        }
+        spec.load(&dir)
+    }
 }
 
 /// Runs a parsed command line, writing results to `out`.

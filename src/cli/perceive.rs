@@ -11,7 +11,7 @@ use crate::perception::{check_detection, read_frame, scene_from_camera, Detectio
 use crate::pipeline::{PlanOptions, ScenePlanner};
 use crate::scene::{Scene, SceneImages};
 use crate::verify::{verify_timed, CollisionInput, VerifySettings};
-use crate::{BompError, LoadedWorkcell, PlanStatus, PlannerSettings, Workcell};
+use crate::{BompError, LoadedWorkcell, PlanStatus, PlannerSettings};
 use bomp_environments::perception::Perceived;
 use bomp_environments::Camera;
 
@@ -62,7 +62,7 @@ pub(super) fn run(
     quiet: bool,
     out: &mut dyn std::io::Write,
 ) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     match &args.scenes {
         Some(dir) => evaluate(&args, dir, cell, quiet, out),
         None => {

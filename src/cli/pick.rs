@@ -13,7 +13,7 @@ use crate::picking::{
 };
 use crate::pipeline::{PlanOptions, ScenePlanner};
 use crate::plot::{plot_cycle_sheet, plot_picks_over_time, CycleTile};
-use crate::{BompError, SearchMode, Workcell};
+use crate::{BompError, SearchMode};
 
 /// Arguments of `bomp pick`.
 #[derive(Debug, clap::Args)]
@@ -128,7 +128,7 @@ pub(super) fn run(
         ..PickLoopSettings::default()
     };
     settings.validate()?;
-    let cell = std::sync::Arc::new(Workcell::load_optional(args.workcell.workcell.as_deref())?);
+    let cell = std::sync::Arc::new(args.workcell.load()?);
     // A wrong model file fails here, before any bin is filled.
     let planner = ScenePlanner::new(
         cell.clone(),

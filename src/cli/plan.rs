@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use super::{write_atomic, WorkcellArg};
 use crate::pipeline::{BackendKind, PlanOptions, ScenePlan, ScenePlanner};
 use crate::scene::{BoxModel, Scene, SceneImages};
-use crate::{BompError, JacobianMode, PlanStatus, SearchMode, Workcell};
+use crate::{BompError, JacobianMode, PlanStatus, SearchMode};
 
 /// The QP backend to plan with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -176,7 +176,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         model: args.model.clone(),
     };
     // Built (and a model file read) first, so that a wrong model fails before any planning.
-    let cell = std::sync::Arc::new(Workcell::load_optional(args.workcell.workcell.as_deref())?);
+    let cell = std::sync::Arc::new(args.workcell.load()?);
     let planner = ScenePlanner::new(cell.clone(), options).map_err(|e| match e {
         BompError::Invalid { what, message } if what == "backend" => BompError::Invalid {
             what: "--backend".into(),

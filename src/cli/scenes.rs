@@ -14,7 +14,7 @@ use crate::scene::{prepare_pick, PickSettings, Scene};
 use crate::scenegen::{
     generate_scene, reachability, scene_seed, ReachSettings, ScenegenSettings, StageTimes,
 };
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp scenes`.
 #[derive(Debug, clap::Args)]
@@ -172,7 +172,7 @@ fn generate(
     quiet: bool,
     out: &mut dyn std::io::Write,
 ) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let mut settings = ScenegenSettings::from_json_file(args.settings.as_deref())?;
     if args.full_bins {
         settings.full_bins_only = true;
@@ -299,7 +299,7 @@ fn wall_gap(scene: &Scene, i: usize) -> f64 {
 }
 
 fn reach(args: ReachArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let settings = ReachSettings {
         nx: args.nx,
         ny: args.ny,
@@ -524,7 +524,7 @@ where
 }
 
 fn show(args: ShowArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let scene = Scene::from_file(&args.scene)?;
     let settings = PickSettings::default();
     let map = scene.height_map(settings.rows, settings.cols)?;

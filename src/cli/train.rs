@@ -91,7 +91,7 @@ pub(super) fn run(
             source,
         })?;
     }
-    let cell = crate::Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let set = TrainingSet::load(
         &args.data,
         args.records,

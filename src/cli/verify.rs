@@ -6,7 +6,7 @@ use super::{write_json, WorkcellArg};
 use crate::scene::Scene;
 use crate::trajectory_file::TrajectoryFile;
 use crate::verify::VerifySettings;
-use crate::{BompError, Workcell};
+use crate::BompError;
 
 /// Arguments of `bomp verify`.
 #[derive(Debug, clap::Args)]
@@ -28,7 +28,7 @@ pub struct VerifyArgs {
 }
 
 pub(super) fn run(args: VerifyArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = Workcell::load_optional(args.workcell.workcell.as_deref())?;
+    let cell = args.workcell.load()?;
     let scene = Scene::from_file(&args.scene)?;
     let text = std::fs::read_to_string(&args.trajectory).map_err(|source| BompError::Io {
         action: "read",

@@ -783,6 +783,21 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             .collect())
     }
 
+    /// The index in `cache` of `link`'s Jacobian at `q`, computed on first use (the cache is
+    /// per sample).
+    fn cached_jacobian(
+        &self,
+        cache: &mut Vec<(usize, LinkJacobian)>,
+        q: &[f64],
+        link: usize,
+    ) -> Result<usize, PlanError> {
+        if let Some(p) = cache.iter().position(|(l, _)| *l == link) {
+            return Ok(p);
+        }
+        cache.push((link, LinkJacobian::new(self.robot, q, link)?));
+        Ok(cache.len() - 1)
+    }
+
     /// Evaluates D_t. With `weights = None` the CHOMP weights are computed here (and written
     /// into `weights_out`, one per (sample, shape)); with `Some` they are held fixed. `grad`
     /// receives the analytic gradient when given. Returns `(D_t, min distance, min margin)`.
@@ -843,13 +858,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     continue;
                 };
                 let jac = if need_jac {
-                    let pos = match jac_cache.iter().position(|(l, _)| l == link) {
-                        Some(p) => p,
-                        None => {
-                            jac_cache.push((*link, LinkJacobian::new(self.robot, &q, *link)?));
-                            jac_cache.len() - 1
-                        }
-                    };
+                    let pos = self.cached_jacobian(&mut jac_cache, &q, *link)?;
                     Some(&jac_cache[pos].1)
                 } else {
                     None
@@ -931,14 +940,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 let mut jacs: [Option<usize>; 2] = [None, None];
                 if need_jac {
                     for (slot, link) in jacs.iter_mut().zip([la, lb]) {
-                        let pos = match jac_cache.iter().position(|(l, _)| *l == link) {
-                            Some(p) => p,
-                            None => {
-                                jac_cache.push((link, LinkJacobian::new(self.robot, &q, link)?));
-                                jac_cache.len() - 1
-                            }
-                        };
-                        *slot = Some(pos);
+                        *slot = Some(self.cached_jacobian(&mut jac_cache, &q, link)?);
                     }
                 }
                 let w = match weights {
