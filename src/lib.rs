@@ -41,6 +41,7 @@ pub use bomp_planner::*;
 pub mod bench;
 pub mod cli;
 pub mod dataset;
+pub mod moveit;
 pub mod perception;
 pub mod picking;
 pub mod pipeline;

@@ -157,7 +157,11 @@ impl MeshSceneEnv {
         }
         let mut objects = Vec::with_capacity(doc.objects.len());
         for (i, p) in doc.objects.iter().enumerate() {
-            objects.push(p.to_object(i, base_dir)?);
+            let mut o = p.to_scene_object(&format!("objects[{i}]"), base_dir)?;
+            if p.id.is_none() {
+                o.name = format!("object {i}");
+            }
+            objects.push(o);
         }
         Self::new(objects)
     }
@@ -458,8 +462,15 @@ pub enum PrimitiveShape {
 }
 
 impl Primitive {
-    fn to_object(&self, i: usize, base_dir: Option<&Path>) -> Result<SceneObject, EnvError> {
-        let f = |name: &str| format!("objects[{i}].{name}");
+    /// The scene object: `label` names it in errors (e.g. `objects[3]`, whose fields are then
+    /// `objects[3].position`, …) and is its name when `id` is `None`; mesh paths are relative to
+    /// `base_dir` (the current directory when `None`).
+    pub fn to_scene_object(
+        &self,
+        label: &str,
+        base_dir: Option<&Path>,
+    ) -> Result<SceneObject, EnvError> {
+        let f = |name: &str| format!("{label}.{name}");
         check_finite(&f("position"), &self.position)?;
         check_finite(&f("quaternion_xyzw"), &self.quaternion_xyzw)?;
         let [qx, qy, qz, qw] = self.quaternion_xyzw;
@@ -530,7 +541,7 @@ impl Primitive {
             }
         };
         Ok(SceneObject {
-            name: self.id.clone().unwrap_or_else(|| format!("object {i}")),
+            name: self.id.clone().unwrap_or_else(|| label.to_string()),
             pose,
             shape,
         })

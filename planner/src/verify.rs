@@ -122,63 +122,8 @@ pub fn verify_with_images(
             ),
         ));
     }
-    // 1. Dynamics: knots equal the exact integral of the jerks.
-    let res = traj.dynamics_residual();
-    checks.push(check(
-        "dynamics",
-        res,
-        settings.dynamics_tolerance,
-        res <= settings.dynamics_tolerance,
-        "largest knot deviation from integrating the jerks (rad, rad/s, rad/s²)",
-    ));
-    // 2. Limits in continuous time, against the workcell's limits (the file's may be looser).
-    let u = traj.limit_usage(robot.limits());
-    let tol = settings.limit_tolerance;
-    checks.push(check(
-        "position",
-        u.position_excess,
-        tol,
-        u.position_excess <= tol,
-        "largest excursion beyond the position limits (rad)",
-    ));
-    checks.push(check(
-        "velocity",
-        u.velocity,
-        1.0 + tol,
-        u.velocity <= 1.0 + tol,
-        "peak |v| / v_max in continuous time",
-    ));
-    checks.push(check(
-        "acceleration",
-        u.acceleration,
-        1.0 + tol,
-        u.acceleration <= 1.0 + tol,
-        "peak |a| / a_max in continuous time",
-    ));
-    checks.push(check(
-        "jerk",
-        u.jerk,
-        1.0 + tol,
-        u.jerk <= 1.0 + tol,
-        "peak |j| / j_max",
-    ));
-    // 3. At rest at both ends.
+    checks.extend(trajectory_checks(&traj, robot.limits(), settings));
     let h = traj.horizon();
-    let rest = traj
-        .v_at(0)
-        .iter()
-        .chain(traj.a_at(0))
-        .chain(traj.v_at(h))
-        .chain(traj.a_at(h))
-        .map(|x| x.abs())
-        .fold(0.0, f64::max);
-    checks.push(check(
-        "endpoints at rest",
-        rest,
-        settings.endpoint_tolerance,
-        rest <= settings.endpoint_tolerance,
-        "largest |v| or |a| at t = 0 and t = T",
-    ));
     // 4. Goal reached.
     let goal = match &scene.goal_q {
         Some(g) => Some(g.clone()),
@@ -242,6 +187,75 @@ pub fn verify_with_images(
     )?);
     let passed = checks.iter().all(|c| c.passed);
     Ok(VerifyReport { checks, passed })
+}
+
+/// The checks of a trajectory by itself: its knots equal the exact integral of its jerks
+/// (`dynamics`), the position, velocity, acceleration and jerk limits hold in continuous time
+/// (`position`, `velocity`, `acceleration`, `jerk`), and it is at rest at both ends.
+pub fn trajectory_checks(
+    traj: &crate::Trajectory,
+    limits: &bomp_robots::JointLimits,
+    settings: &VerifySettings,
+) -> Vec<Check> {
+    let mut checks = Vec::new();
+    // 1. Dynamics: knots equal the exact integral of the jerks.
+    let res = traj.dynamics_residual();
+    checks.push(check(
+        "dynamics",
+        res,
+        settings.dynamics_tolerance,
+        res <= settings.dynamics_tolerance,
+        "largest knot deviation from integrating the jerks (rad, rad/s, rad/s²)",
+    ));
+    // 2. Limits in continuous time, against the workcell's limits (the file's may be looser).
+    let u = traj.limit_usage(limits);
+    let tol = settings.limit_tolerance;
+    checks.push(check(
+        "position",
+        u.position_excess,
+        tol,
+        u.position_excess <= tol,
+        "largest excursion beyond the position limits (rad)",
+    ));
+    checks.push(check(
+        "velocity",
+        u.velocity,
+        1.0 + tol,
+        u.velocity <= 1.0 + tol,
+        "peak |v| / v_max in continuous time",
+    ));
+    checks.push(check(
+        "acceleration",
+        u.acceleration,
+        1.0 + tol,
+        u.acceleration <= 1.0 + tol,
+        "peak |a| / a_max in continuous time",
+    ));
+    checks.push(check(
+        "jerk",
+        u.jerk,
+        1.0 + tol,
+        u.jerk <= 1.0 + tol,
+        "peak |j| / j_max",
+    ));
+    // 3. At rest at both ends.
+    let h = traj.horizon();
+    let rest = traj
+        .v_at(0)
+        .iter()
+        .chain(traj.a_at(0))
+        .chain(traj.v_at(h))
+        .chain(traj.a_at(h))
+        .map(|x| x.abs())
+        .fold(0.0, f64::max);
+    checks.push(check(
+        "endpoints at rest",
+        rest,
+        settings.endpoint_tolerance,
+        rest <= settings.endpoint_tolerance,
+        "largest |v| or |a| at t = 0 and t = T",
+    ));
+    checks
 }
 
 /// What the robot carried, for the collision checks.

@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    fit_link_capsules, hand_capsules, FittedCapsule, LinkCapsuleSpec, PackageDirs, UR5_URDF,
+    fit_link_capsules_held, hand_capsules, FittedCapsule, LinkCapsuleSpec, PackageDirs, UR5_URDF,
 };
 use crate::{
     DlsIk, DlsSettings, InverseKinematics, JointLimits, Robot, RobotError, SerialChain, Ur5,
@@ -234,6 +234,10 @@ pub struct RobotSpec {
     /// Random configurations sampled to find the link pairs never or always in contact, which
     /// are not checked (default: 2000; 0 keeps every non-adjacent pair).
     pub self_collision_samples: usize,
+    /// Joints off the chain (a gripper's fingers) held at a value, rad or m: their links' capsules
+    /// move with the chain link they hang from, placed at this value (default: none given: each
+    /// such joint at 0, clamped into its limits).
+    pub held_joints: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for RobotSpec {
@@ -251,6 +255,7 @@ impl Default for RobotSpec {
             self_collision: true,
             srdf: None,
             self_collision_samples: 2000,
+            held_joints: std::collections::BTreeMap::new(),
         }
     }
 }
@@ -340,12 +345,13 @@ impl RobotSpec {
                     urdf_rs::read_from_string(&text).map_err(|e| RobotError::UrdfParse {
                         message: e.to_string(),
                     })?;
-                fit_link_capsules(
+                fit_link_capsules_held(
                     &robot,
                     chain_links,
                     checked.as_deref(),
                     dir.as_deref(),
                     &packages,
+                    &self.held_joints.clone().into_iter().collect(),
                 )?
             }
             None => Vec::new(),

@@ -51,8 +51,8 @@ pub use dls::{DlsIk, DlsSettings};
 pub use error::RobotError;
 pub use limits::JointLimits;
 pub use links::{
-    fit_capsule, fit_link_capsules, hand_capsules, over_reach, read_mesh_vertices, resolve_mesh,
-    FittedCapsule, LinkCapsuleSpec, PackageDirs,
+    fit_capsule, fit_link_capsules, fit_link_capsules_held, hand_capsules, over_reach,
+    read_mesh_vertices, resolve_mesh, FittedCapsule, LinkCapsuleSpec, PackageDirs,
 };
 pub use robot::{check_pose, check_q, nearest, InverseKinematics, Robot};
 pub use selfcoll::{

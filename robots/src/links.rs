@@ -386,6 +386,11 @@ pub fn read_mesh_vertices(path: &Path) -> Result<Vec<Point3<f64>>, String> {
 /// them). `chain_links` are the chain's link names from the base; `checked` names the chain
 /// links to bound (`None`: every chain link but the base). Each returned capsule is in its chain
 /// link's frame.
+///
+/// Links hanging off the chain move with the chain link they hang from: through fixed joints,
+/// and through movable joints **held** at a value (a gripper's fingers): `held` gives a joint's
+/// value (rad or m); a movable off-chain joint it does not name is held at 0 clamped into its
+/// URDF limits. The capsule's `source` says which joints were held where.
 pub fn fit_link_capsules(
     urdf: &urdf_rs::Robot,
     chain_links: &[String],
@@ -393,6 +398,67 @@ pub fn fit_link_capsules(
     urdf_dir: Option<&Path>,
     packages: &PackageDirs,
 ) -> Result<Vec<FittedCapsule>, RobotError> {
+    fit_link_capsules_held(
+        urdf,
+        chain_links,
+        checked,
+        urdf_dir,
+        packages,
+        &HashMap::new(),
+    )
+}
+
+/// The motion of a joint at `value`: a rotation about its axis (revolute, continuous) or a
+/// translation along it (prismatic); the identity for the other types.
+fn joint_motion(j: &urdf_rs::Joint, value: f64) -> Isometry3<f64> {
+    let a = *j.axis.xyz;
+    let axis = Vector3::new(a[0], a[1], a[2]);
+    let Some(unit) = nalgebra::Unit::try_new(axis, 1e-12) else {
+        return Isometry3::identity();
+    };
+    match j.joint_type {
+        urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&unit, value),
+        ),
+        urdf_rs::JointType::Prismatic => Isometry3::from_parts(
+            Translation3::from(unit.into_inner() * value),
+            UnitQuaternion::identity(),
+        ),
+        _ => Isometry3::identity(),
+    }
+}
+
+/// [`fit_link_capsules`] with the values of held off-chain joints (name → rad or m).
+pub fn fit_link_capsules_held(
+    urdf: &urdf_rs::Robot,
+    chain_links: &[String],
+    checked: Option<&[String]>,
+    urdf_dir: Option<&Path>,
+    packages: &PackageDirs,
+    held: &HashMap<String, f64>,
+) -> Result<Vec<FittedCapsule>, RobotError> {
+    for name in held.keys() {
+        match urdf.joints.iter().find(|j| j.name == *name) {
+            None => {
+                return Err(RobotError::Config {
+                    message: format!("held joint '{name}' is not a joint of the URDF"),
+                })
+            }
+            Some(j) if chain_links.contains(&j.child.link) => return Err(RobotError::Config {
+                message: format!(
+                    "held joint '{name}' moves chain link '{}'; only joints off the chain are held",
+                    j.child.link
+                ),
+            }),
+            Some(_) => {}
+        }
+        if !held[name].is_finite() {
+            return Err(RobotError::Config {
+                message: format!("held joint '{name}' has value {}", held[name]),
+            });
+        }
+    }
     let index: HashMap<&str, usize> = chain_links
         .iter()
         .enumerate()
@@ -420,6 +486,7 @@ pub fn fit_link_capsules(
         // The chain link this link moves with, and its pose in that link's frame.
         let mut pose = Isometry3::identity();
         let mut name = link.name.as_str();
+        let mut held_at = Vec::new();
         let host = loop {
             if let Some(&i) = index.get(name) {
                 break Some(i);
@@ -429,7 +496,30 @@ pub fn fit_link_capsules(
                     pose = urdf_pose(&j.origin) * pose;
                     name = j.parent.link.as_str();
                 }
-                _ => break None,
+                Some(j)
+                    if matches!(
+                        j.joint_type,
+                        urdf_rs::JointType::Floating
+                            | urdf_rs::JointType::Planar
+                            | urdf_rs::JointType::Spherical
+                    ) =>
+                {
+                    break None
+                }
+                Some(j) => {
+                    let value = held.get(&j.name).copied().unwrap_or_else(|| {
+                        let (lo, hi) = (j.limit.lower, j.limit.upper);
+                        if matches!(j.joint_type, urdf_rs::JointType::Continuous) || lo > hi {
+                            0.0
+                        } else {
+                            0.0f64.clamp(lo, hi)
+                        }
+                    });
+                    held_at.push(format!("{} = {value}", j.name));
+                    pose = urdf_pose(&j.origin) * joint_motion(j, value) * pose;
+                    name = j.parent.link.as_str();
+                }
+                None => break None,
             }
         };
         let Some(host) = host else { continue };
@@ -461,7 +551,11 @@ pub fn fit_link_capsules(
                 link_name: chain_links[host].clone(),
                 link: host,
                 capsule,
-                source: format!("{what} ({kind})"),
+                source: if held_at.is_empty() {
+                    format!("{what} ({kind})")
+                } else {
+                    format!("{what} ({kind}; held at {})", held_at.join(", "))
+                },
                 over_reach: reach,
             });
         }

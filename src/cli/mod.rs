@@ -5,6 +5,7 @@ mod dataset;
 mod demo;
 mod fk;
 mod ik;
+mod moveit;
 mod perceive;
 mod pick;
 mod plan;
@@ -139,11 +140,19 @@ impl WorkcellArg {
             ),
             None => (crate::Workcell::default(), PathBuf::from(".")),
         };
+        spec.robot.package_dirs.extend(self.package_dirs()?);
+        spec.load(&dir)
+    }
+
+    /// The `--package-dir` folders, as absolute paths (relative ones are relative to where the
+    /// command runs, not to the workcell file).
+    pub fn package_dirs(&self) -> Result<bomp_robots::PackageDirs, BompError> {
         let cwd = std::env::current_dir().map_err(|source| BompError::Io {
             action: "find the current folder for",
             path: PathBuf::from("."),
             source,
         })?;
+        let mut dirs = bomp_robots::PackageDirs::new();
         for entry in &self.package_dirs {
             let Some((name, folder)) = entry
                 .split_once('=')
@@ -154,12 +163,9 @@ impl WorkcellArg {
                     format!("'{entry}': write NAME=DIR, e.g. ur_description=../ur_description"),
                 ));
             };
-            // Relative to where the command runs, not to the workcell file.
-            spec.robot
-                .package_dirs
-                .insert(name.to_string(), cwd.join(folder));
+            dirs.insert(name.to_string(), cwd.join(folder));
         }
-        spec.load(&dir)
+        Ok(dirs)
     }
 }
 

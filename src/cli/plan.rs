@@ -35,13 +35,13 @@ pub struct PlanArgs {
     #[arg(
         long,
         value_name = "FILE",
-        required_unless_present = "depth",
-        conflicts_with = "depth"
+        required_unless_present_any = ["depth", "urdf"],
+        conflicts_with_all = ["depth", "urdf"]
     )]
     pub scene: Option<PathBuf>,
     /// Plan from a camera alone: a depth image (16-bit PNG, millimetres, the workcell camera's
     /// size). The target is perceived, the height map built from the image; no box list.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "urdf")]
     pub depth: Option<PathBuf>,
     /// With `--depth`: the frame's colour image (8-bit RGB PNG).
     #[arg(long, value_name = "FILE", requires = "depth")]
@@ -74,13 +74,16 @@ pub struct PlanArgs {
     pub box_model: BoxModelArg,
     /// The warm start the SQP starts from (the lift-first seeds are tried at its duration too;
     /// the learned ones fall back to the linear start when their search ends infeasible).
-    #[arg(long, value_enum, default_value_t = WarmStartArg::Learned)]
-    pub warm_start: WarmStartArg,
+    /// Default: learned; linear with `--urdf`.
+    #[arg(long, value_enum)]
+    pub warm_start: Option<WarmStartArg>,
     /// Model file for `--warm-start learned|learned-nh` (default: the shipped one).
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
     #[command(flatten)]
     workcell: WorkcellArg,
+    #[command(flatten)]
+    moveit: super::moveit::MoveItArgs,
 }
 
 /// `--warm-start`.
@@ -160,6 +163,16 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             ));
         }
     }
+    if let Some(problem) = args.moveit.load(&args.workcell)? {
+        let choice = super::moveit::PlanChoice {
+            backend: args.backend,
+            mode: args.mode,
+            warm_start: args.warm_start,
+            out: args.out.clone(),
+            sample_period: args.sample_period,
+        };
+        return super::moveit::run_plan(problem, choice, out);
+    }
     let box_model = BoxModel::from(args.box_model);
     let options = PlanOptions {
         backend: args.backend.into(),
@@ -172,7 +185,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,
         },
         box_model,
-        warm_start: args.warm_start.into(),
+        warm_start: args.warm_start.unwrap_or(WarmStartArg::Learned).into(),
         model: args.model.clone(),
     };
     // Built (and a model file read) first, so that a wrong model fails before any planning.

@@ -1,4 +1,5 @@
-//! `bomp verify --scene FILE --trajectory FILE [--json]`: an independent check of a trajectory.
+//! `bomp verify --scene FILE --trajectory FILE [--json]` (or `--urdf … --moveit-scene …
+//! --request …` for a MoveIt problem): an independent check of a trajectory.
 
 use std::path::PathBuf;
 
@@ -12,8 +13,13 @@ use crate::BompError;
 #[derive(Debug, clap::Args)]
 pub struct VerifyArgs {
     /// The scene the trajectory was planned in (`bomp.scene.v1`).
-    #[arg(long, value_name = "FILE")]
-    pub scene: PathBuf,
+    #[arg(
+        long,
+        value_name = "FILE",
+        required_unless_present = "urdf",
+        conflicts_with = "urdf"
+    )]
+    pub scene: Option<PathBuf>,
     /// The trajectory (`bomp.trajectory.v1`).
     #[arg(long, value_name = "FILE")]
     pub trajectory: PathBuf,
@@ -25,25 +31,40 @@ pub struct VerifyArgs {
     pub samples: usize,
     #[command(flatten)]
     workcell: WorkcellArg,
+    #[command(flatten)]
+    moveit: super::moveit::MoveItArgs,
 }
 
 pub(super) fn run(args: VerifyArgs, out: &mut dyn std::io::Write) -> Result<(), BompError> {
-    let cell = args.workcell.load()?;
-    let scene = Scene::from_file(&args.scene)?;
-    let text = std::fs::read_to_string(&args.trajectory).map_err(|source| BompError::Io {
-        action: "read",
-        path: args.trajectory.clone(),
-        source,
-    })?;
-    let file = TrajectoryFile::from_json_str(&text, &args.trajectory)?;
-    let settings = VerifySettings {
-        samples_per_segment: args.samples.max(1),
-        ..VerifySettings::default()
+    let report = match (args.moveit.load(&args.workcell)?, &args.scene) {
+        (Some(problem), _) => super::moveit::run_verify(&problem, &args.trajectory, args.samples)?,
+        (None, Some(scene_path)) => {
+            let cell = args.workcell.load()?;
+            let scene = Scene::from_file(scene_path)?;
+            let text =
+                std::fs::read_to_string(&args.trajectory).map_err(|source| BompError::Io {
+                    action: "read",
+                    path: args.trajectory.clone(),
+                    source,
+                })?;
+            let file = TrajectoryFile::from_json_str(&text, &args.trajectory)?;
+            let settings = VerifySettings {
+                samples_per_segment: args.samples.max(1),
+                ..VerifySettings::default()
+            };
+            let images = crate::scene::SceneImages::load_beside(
+                scene_path,
+                &cell.spec.camera.camera(&scene.bin)?,
+            )?;
+            crate::verify::verify_with_images(&scene, &file, &cell, &settings, images.as_ref())?
+        }
+        (None, None) => {
+            return Err(BompError::invalid(
+                "--scene",
+                "give a scene file, or --urdf with --moveit-scene and --request",
+            ))
+        }
     };
-    let images =
-        crate::scene::SceneImages::load_beside(&args.scene, &cell.spec.camera.camera(&scene.bin)?)?;
-    let report =
-        crate::verify::verify_with_images(&scene, &file, &cell, &settings, images.as_ref())?;
     let io = |source| BompError::Io {
         action: "write",
         path: "<stdout>".into(),

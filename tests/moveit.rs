@@ -1,0 +1,387 @@
+//! MoveIt import: a UR5 in front of a shelf, written as MoveIt `PlanningScene` and
+//! `MotionPlanRequest` YAML (`tests/fixtures/moveit/`), planned and verified; the allowed
+//! collision matrix, held joints and the errors a user meets.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use bomp::moveit::{MoveItFiles, MoveItOptions, MoveItProblem};
+use bomp::verify::VerifySettings;
+use bomp::{planner_clarabel_settings, BompError, PlanStatus, Planner, PlannerSettings};
+use bomp_robots::Robot;
+use bomp_solvers::{ClarabelBackend, QpBackend};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn fixture(name: &str) -> PathBuf {
+    root().join("tests/fixtures/moveit").join(name)
+}
+
+fn files(scene: &Path, request: &Path) -> MoveItFiles {
+    MoveItFiles {
+        urdf: root().join("robots/assets/ur5/ur5.urdf"),
+        srdf: None,
+        scene: scene.to_path_buf(),
+        request: request.to_path_buf(),
+    }
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bomp-moveit-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn load(scene: &str, request: &str) -> Result<MoveItProblem, BompError> {
+    let dir = tmpdir(&format!("{:x}", fxhash(scene, request)));
+    let (s, r) = (dir.join("scene.yaml"), dir.join("request.yaml"));
+    std::fs::write(&s, scene).unwrap();
+    std::fs::write(&r, request).unwrap();
+    MoveItProblem::load(&files(&s, &r), &MoveItOptions::default())
+}
+
+fn fxhash(a: &str, b: &str) -> u64 {
+    a.bytes()
+        .chain(b.bytes())
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
+            (h ^ x as u64).wrapping_mul(0x100_0000_01b3)
+        })
+}
+
+fn shelf_scene() -> String {
+    std::fs::read_to_string(fixture("ur5_shelf_scene.yaml")).unwrap()
+}
+
+fn shelf_request() -> String {
+    std::fs::read_to_string(fixture("ur5_shelf_request.yaml")).unwrap()
+}
+
+fn plan(p: &MoveItProblem) -> bomp::PlanReport {
+    let problem = p.planning_problem().unwrap();
+    Planner::new(
+        p.robot.clone(),
+        &p.env,
+        ClarabelBackend::new(planner_clarabel_settings()),
+    )
+    .with_settings(PlannerSettings::default())
+    .plan(&problem)
+    .unwrap()
+}
+
+#[test]
+fn the_shelf_problem_is_read_planned_and_verified_with_its_goal_millimetres_from_the_tin() {
+    let p = MoveItProblem::load(
+        &files(
+            &fixture("ur5_shelf_scene.yaml"),
+            &fixture("ur5_shelf_request.yaml"),
+        ),
+        &MoveItOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(p.robot.dof(), 6);
+    assert_eq!(p.robot.joint_names()[0], "shoulder_pan_joint");
+    // Pedestal, six shelf boards and walls, the tin, the wedge; the floor is allowed everywhere.
+    assert_eq!(p.env.objects().len(), 9);
+    assert_eq!(p.allowed_objects, vec!["floor".to_string()]);
+    let tin = p.env.objects().iter().find(|o| o.name == "tin").unwrap();
+    // In the fixed frame `shelf`, 0.55 m in front of the base, on the middle board.
+    let t = tin.pose.translation.vector;
+    assert!(
+        (t.x - 0.799).abs() < 1e-9 && (t.z - 0.30).abs() < 1e-9,
+        "{t:?}"
+    );
+    let report = plan(&p);
+    assert_eq!(report.status, PlanStatus::Solved, "{:?}", report.detail);
+    let traj = report.trajectory.unwrap();
+    let v = p.verify(&traj, &VerifySettings::default()).unwrap();
+    assert!(v.passed, "{:#?}", v.checks);
+    let links = v.checks.iter().find(|c| c.name == "links").unwrap();
+    // The goal puts the wrist a few millimetres from the tin: accepted, not goal_in_collision.
+    let wrist3 = links
+        .per_link
+        .iter()
+        .find(|(n, _)| n == "wrist_3_link")
+        .unwrap()
+        .1;
+    assert!((0.0..0.006).contains(&wrist3), "wrist 3 at {wrist3} m");
+    // A trajectory that drives through the middle board fails: the straight line.
+    let mut straight = traj.clone();
+    let (h, n) = (straight.horizon(), straight.dof);
+    for t in 0..=h {
+        for i in 0..n {
+            let s = t as f64 / h as f64;
+            straight.q[t * n + i] = p.request.start[i] * (1.0 - s) + p.request.goal[i] * s;
+        }
+    }
+    let bad = p.verify(&straight, &VerifySettings::default()).unwrap();
+    assert!(!bad.passed);
+}
+
+#[test]
+fn a_goal_inside_the_tin_is_goal_in_collision_and_names_the_link() {
+    // The tin moved 2 cm towards the robot: the goal's wrist is inside it.
+    let scene = shelf_scene().replace(
+        "position: {x: 0.249, y: -0.25, z: 0.24}",
+        "position: {x: 0.229, y: -0.25, z: 0.24}",
+    );
+    assert_ne!(scene, shelf_scene());
+    let p = load(&scene, &shelf_request()).unwrap();
+    let report = plan(&p);
+    assert_eq!(report.status, PlanStatus::GoalInCollision);
+    let d = report.detail.unwrap();
+    assert!(d.contains("wrist_3_link"), "{d}");
+}
+
+#[test]
+fn the_allowed_collision_matrix_removes_objects_and_link_pairs() {
+    // The tin allowed with every link: left out; the wrist allowed to touch the forearm.
+    let scene = shelf_scene().replace(
+        "  default_entry_names: [floor]\n  default_entry_values: [true]",
+        "  default_entry_names: [floor, tin]\n  default_entry_values: [true, true]",
+    );
+    let p = load(&scene, &shelf_request()).unwrap();
+    assert_eq!(
+        p.allowed_objects,
+        vec!["floor".to_string(), "tin".to_string()]
+    );
+    assert_eq!(p.env.objects().len(), 8);
+    let base = load(&shelf_scene(), &shelf_request()).unwrap();
+    let idx = |n: &str| base.robot.link_names().iter().position(|l| l == n).unwrap();
+    let (f, w) = (idx("forearm_link"), idx("wrist_3_link"));
+    assert!(base.self_pairs.is_checked(f, w));
+    let scene = shelf_scene().replace(
+        "  entry_names: []\n  entry_values: []",
+        "  entry_names: [forearm_link, wrist_3_link]\n  entry_values:\n    - enabled: [false, true]\n    - enabled: [true, false]",
+    );
+    let p = load(&scene, &shelf_request()).unwrap();
+    assert!(!p.self_pairs.is_checked(f, w));
+    // An object allowed with some links only is kept for all of them, with a warning.
+    let scene = shelf_scene().replace(
+        "  entry_names: []\n  entry_values: []",
+        "  entry_names: [tin, wrist_3_link]\n  entry_values:\n    - enabled: [false, true]\n    - enabled: [true, false]",
+    );
+    let p = load(&scene, &shelf_request()).unwrap();
+    assert_eq!(p.env.objects().len(), 9);
+    assert!(
+        p.warnings.iter().any(|w| w.contains("'tin'")),
+        "{:?}",
+        p.warnings
+    );
+}
+
+#[test]
+fn a_request_without_a_start_starts_from_the_scene_and_scaling_slows_the_limits() {
+    let req = shelf_request()
+        .replace(
+            "start_state:\n  joint_state:\n    name: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]\n    position: [0.2200, -0.4511, 1.2454, -0.7943, 1.7908, 0.0]\n",
+            "",
+        )
+        .replace(
+            "max_velocity_scaling_factor: 1.0",
+            "max_velocity_scaling_factor: 0.5",
+        )
+        .replace(
+            "max_acceleration_scaling_factor: 1.0",
+            "max_acceleration_scaling_factor: 0.0",
+        );
+    assert!(!req.contains("start_state"));
+    let p = load(&shelf_scene(), &req).unwrap();
+    assert!((p.request.start[0] - 0.22).abs() < 1e-12);
+    let full = load(&shelf_scene(), &shelf_request()).unwrap();
+    let (a, b) = (p.robot.limits(), full.robot.limits());
+    assert!((a.velocity[0] - 0.5 * b.velocity[0]).abs() < 1e-12);
+    // 0 means "not given": full acceleration, as in MoveIt.
+    assert_eq!(a.acceleration, b.acceleration);
+    assert_eq!(b.acceleration[0], bomp_robots::DEFAULT_ACCELERATION);
+    // A MoveGroup goal wrapping the request is read the same.
+    let wrapped = format!(
+        "request:\n{}",
+        shelf_request()
+            .lines()
+            .map(|l| format!("  {l}\n"))
+            .collect::<String>()
+    );
+    let w = load(&shelf_scene(), &wrapped).unwrap();
+    assert_eq!(w.request.goal, full.request.goal);
+}
+
+#[test]
+fn errors_name_the_field_and_what_is_expected() {
+    let cases: Vec<(String, String, &str)> = vec![
+        (
+            shelf_scene(),
+            shelf_request().replace("joint_name: elbow_joint", "joint_name: elbow"),
+            "names joint 'elbow'",
+        ),
+        (
+            shelf_scene(),
+            shelf_request().replace(
+                "      - {joint_name: wrist_3_joint, position: 0.0, tolerance_above: 0.001, tolerance_below: 0.001, weight: 1.0}\n",
+                "",
+            ),
+            "no constraint for joint(s) wrist_3_joint",
+        ),
+        (
+            shelf_scene(),
+            shelf_request().replace(
+                "    joint_constraints:",
+                "    position_constraints: [{link_name: tool0}]\n    joint_constraints:",
+            ),
+            "only joint-space goals",
+        ),
+        (
+            shelf_scene().replace("- header: {frame_id: shelf}\n      id: tin", "- header: {frame_id: cupboard}\n      id: tin"),
+            shelf_request(),
+            "unknown frame 'cupboard'",
+        ),
+        (
+            shelf_scene().replace("        - type: 3\n", "        - type: 4\n"),
+            shelf_request(),
+            "CONE (4)",
+        ),
+        (
+            shelf_scene().replace("dimensions: [0.3, 0.3, 0.6]", "dimensions: [0.3, 0.3]"),
+            shelf_request(),
+            "primitives[0].dimensions",
+        ),
+        (
+            shelf_scene().replace("data: []", "data: [1, 2, 3]"),
+            shelf_request(),
+            "octomaps are not supported",
+        ),
+        (
+            shelf_scene().replace("world:\n", "world: [\n"),
+            shelf_request(),
+            "scene.yaml",
+        ),
+        (
+            shelf_scene().replace("dimensions: [0.3, 0.3, 0.6]", "dimensions: [0.3, -0.3, 0.6]"),
+            shelf_request(),
+            "pedestal",
+        ),
+    ];
+    for (scene, request, want) in cases {
+        let e = load(&scene, &request).unwrap_err().to_string();
+        assert!(e.contains(want), "wanted '{want}' in: {e}");
+    }
+}
+
+#[test]
+fn a_gripper_finger_off_the_chain_is_held_at_its_value() {
+    // A UR5-like 2-joint arm with a prismatic finger hanging off the tip.
+    let urdf = r#"<robot name="arm2">
+  <link name="base"/>
+  <link name="l1"><collision><geometry><cylinder radius="0.03" length="0.3"/></geometry><origin xyz="0.15 0 0" rpy="0 1.5708 0"/></collision></link>
+  <link name="l2"><collision><geometry><cylinder radius="0.03" length="0.3"/></geometry><origin xyz="0.15 0 0" rpy="0 1.5708 0"/></collision></link>
+  <link name="finger"><collision><geometry><box size="0.02 0.02 0.06"/></geometry></collision></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="2"/></joint>
+  <joint name="finger_joint" type="prismatic"><parent link="l2"/><child link="finger"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="0" upper="0.04" effort="1" velocity="0.1"/></joint>
+</robot>"#;
+    let dir = tmpdir("held");
+    std::fs::write(dir.join("arm2.urdf"), urdf).unwrap();
+    let scene = "name: empty\nworld:\n  collision_objects: []\n";
+    let request = |held: &str| {
+        format!(
+            "start_state:\n  joint_state:\n    name: [j1, j2{held}]\n    position: [0.0, 0.5{}]\ngoal_constraints:\n  - joint_constraints:\n      - {{joint_name: j1, position: 1.0}}\n      - {{joint_name: j2, position: -0.5}}\n",
+            if held.is_empty() { "" } else { ", 0.03" }
+        )
+    };
+    std::fs::write(dir.join("scene.yaml"), scene).unwrap();
+    // Without --tip-link the finger is the deepest movable link, so the chain ends there and
+    // the goal lacks its joint.
+    std::fs::write(dir.join("req.yaml"), request(", finger_joint")).unwrap();
+    let e = MoveItProblem::load(
+        &MoveItFiles {
+            urdf: dir.join("arm2.urdf"),
+            srdf: None,
+            scene: dir.join("scene.yaml"),
+            request: dir.join("req.yaml"),
+        },
+        &MoveItOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("finger_joint"), "{e}");
+    let tip = |req: &str| {
+        std::fs::write(dir.join("req.yaml"), req).unwrap();
+        MoveItProblem::load(
+            &MoveItFiles {
+                urdf: dir.join("arm2.urdf"),
+                srdf: None,
+                scene: dir.join("scene.yaml"),
+                request: dir.join("req.yaml"),
+            },
+            &MoveItOptions {
+                tip_link: Some("l2".into()),
+                ..MoveItOptions::default()
+            },
+        )
+    };
+    let held = tip(&request(", finger_joint")).unwrap();
+    assert_eq!(held.request.held, vec![("finger_joint".to_string(), 0.03)]);
+    let at = |p: &MoveItProblem| {
+        let f = p
+            .link_capsules
+            .iter()
+            .find(|c| c.source.contains("'finger'"))
+            .unwrap();
+        0.5 * (f.capsule.segment.a.y + f.capsule.segment.b.y)
+    };
+    let free = tip(&request("")).unwrap();
+    // Held at 0.03 m along y vs. at its lower limit 0 when not given.
+    assert!((at(&held) - 0.03).abs() < 1e-9, "{}", at(&held));
+    assert!(at(&free).abs() < 1e-9, "{}", at(&free));
+}
+
+#[test]
+fn the_cli_plans_and_verifies_the_shelf_problem() {
+    let dir = tmpdir("cli");
+    let traj = dir.join("traj.json");
+    let urdf = root().join("robots/assets/ur5/ur5.urdf");
+    let (scene, request) = (
+        fixture("ur5_shelf_scene.yaml"),
+        fixture("ur5_shelf_request.yaml"),
+    );
+    let args = |cmd: &str| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_bomp"));
+        c.args([cmd, "-q", "--urdf"])
+            .arg(&urdf)
+            .arg("--moveit-scene")
+            .arg(&scene)
+            .arg("--request")
+            .arg(&request);
+        c
+    };
+    let out = args("plan").arg("--out").arg(&traj).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("status     solved"), "{text}");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&traj).unwrap()).unwrap();
+    assert_eq!(doc["format"], "bomp.trajectory.v1");
+    assert_eq!(doc["robot"]["joint_names"][5], "wrist_3_joint");
+    assert_eq!(doc["moveit"]["scene"], "ur5_shelf");
+    let out = args("verify")
+        .arg("--trajectory")
+        .arg(&traj)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("verified: all"), "{text}");
+    // The learned models are for bin picks.
+    let out = args("plan")
+        .args(["--warm-start", "learned"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bin picks"));
+}
