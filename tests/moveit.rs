@@ -7,7 +7,7 @@ use std::process::Command;
 
 use bomp::moveit::{MoveItFiles, MoveItOptions, MoveItProblem};
 use bomp::verify::VerifySettings;
-use bomp::{planner_clarabel_settings, BompError, PlanStatus, Planner, PlannerSettings};
+use bomp::{planner_clarabel_settings, BompError, PlanStatus, Planner};
 use bomp_robots::Robot;
 use bomp_solvers::{ClarabelBackend, QpBackend};
 
@@ -66,7 +66,7 @@ fn plan(p: &MoveItProblem) -> bomp::PlanReport {
         &p.env,
         ClarabelBackend::new(planner_clarabel_settings()),
     )
-    .with_settings(PlannerSettings::default())
+    .with_settings(bomp::moveit::moveit_planner_settings())
     .plan(&problem)
     .unwrap()
 }
@@ -384,4 +384,231 @@ fn the_cli_plans_and_verifies_the_shelf_problem() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bin picks"));
+}
+
+fn ur10_files() -> MoveItFiles {
+    MoveItFiles {
+        urdf: root().join("robots/assets/ur10/ur10.urdf"),
+        srdf: None,
+        scene: fixture("ur10_shelf_scene.yaml"),
+        request: fixture("ur10_shelf_request.yaml"),
+    }
+}
+
+#[test]
+fn the_ur10_shelf_problem_is_stuck_from_a_straight_line_and_solved_from_an_rrt_connect_seed() {
+    use bomp::moveit::{plan_reseeded, SeedSettings};
+    let p = MoveItProblem::load(&ur10_files(), &MoveItOptions::default()).unwrap();
+    assert_eq!(p.robot.name(), "ur10");
+    let backend = || ClarabelBackend::new(planner_clarabel_settings());
+    let mut settings = bomp::moveit::moveit_planner_settings();
+    settings.time_limit = p.request.allowed_planning_time.unwrap();
+    let linear = || Box::new(bomp::warmstart::LinearWarmStart::default());
+    let none = SeedSettings {
+        rrt: false,
+        alternatives: 0,
+        ..SeedSettings::default()
+    };
+    let alone = plan_reseeded(&p, &backend, &settings, linear(), &none).unwrap();
+    assert_eq!(alone.report.status, PlanStatus::Infeasible);
+    let seeded =
+        plan_reseeded(&p, &backend, &settings, linear(), &SeedSettings::default()).unwrap();
+    assert_eq!(
+        seeded.report.status,
+        PlanStatus::Solved,
+        "{:?}",
+        seeded.attempts
+    );
+    assert_eq!(seeded.seed, "rrt-connect");
+    assert_eq!(seeded.attempts[0].seed, "linear");
+    assert_eq!(seeded.attempts[0].status, PlanStatus::Infeasible);
+    let v = p
+        .verify(
+            seeded.report.trajectory.as_ref().unwrap(),
+            &VerifySettings::default(),
+        )
+        .unwrap();
+    assert!(v.passed, "{:#?}", v.checks);
+}
+
+#[test]
+fn rrt_connect_paths_are_collision_free_and_seeded() {
+    use bomp::moveit::connect::{rrt_connect, ConnectSettings};
+    let p = MoveItProblem::load(&ur10_files(), &MoveItOptions::default()).unwrap();
+    let (s, g) = (p.request.start.clone(), p.request.goal.clone());
+    let settings = ConnectSettings::default();
+    let path = rrt_connect(&p, &s, &g, &settings).unwrap().unwrap();
+    assert_eq!(path.first().unwrap(), &s);
+    assert_eq!(path.last().unwrap(), &g);
+    assert!(path.len() > 2, "the straight line is blocked");
+    for w in path.windows(2) {
+        for k in 0..=50 {
+            let t = k as f64 / 50.0;
+            let q: Vec<f64> = w[0]
+                .iter()
+                .zip(&w[1])
+                .map(|(a, b)| a + t * (b - a))
+                .collect();
+            assert!(p.clearance(&q).unwrap() > -1e-3);
+        }
+    }
+    assert_eq!(rrt_connect(&p, &s, &g, &settings).unwrap().unwrap(), path);
+    let other = ConnectSettings {
+        seed: 9,
+        ..ConnectSettings::default()
+    };
+    assert_ne!(rrt_connect(&p, &s, &g, &other).unwrap().unwrap(), path);
+}
+
+#[test]
+fn a_path_seed_is_resampled_at_equal_arc_length() {
+    use bomp::warmstart::{PathWarmStart, WarmStartRequest, WarmStarter};
+    let w = PathWarmStart::new("path", vec![vec![0.0, 0.0], vec![1.0, 0.0], vec![1.0, 1.0]]);
+    let k = w.knots(4);
+    let want = [0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 1.0, 0.5, 1.0, 1.0];
+    for (a, b) in k.iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{k:?}");
+    }
+    // Its duration stretches the straight line's by the detour (2 / √2).
+    let p = MoveItProblem::load(
+        &files(
+            &fixture("ur5_shelf_scene.yaml"),
+            &fixture("ur5_shelf_request.yaml"),
+        ),
+        &MoveItOptions::default(),
+    )
+    .unwrap();
+    let (s, g) = (p.request.start.clone(), p.request.goal.clone());
+    let mid: Vec<f64> = s.iter().zip(&g).map(|(a, b)| 0.5 * (a + b) + 0.3).collect();
+    let seed = PathWarmStart::new("path", vec![s.clone(), mid.clone(), g.clone()]);
+    let req = WarmStartRequest::new(&s, &g, 16, p.robot.limits(), &p.robot);
+    let t = seed.warm_start(&req).unwrap().trajectory;
+    let len = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let stretch = (len(&s, &mid) + len(&mid, &g)) / len(&s, &g);
+    assert!((t.t_step - 0.16 * stretch).abs() < 1e-12);
+    // A path that does not end at the goal is refused.
+    let bad = PathWarmStart::new("path", vec![s.clone(), mid]);
+    assert!(bad.warm_start(&req).is_err());
+}
+
+#[test]
+fn generated_problems_are_deterministic_feasible_at_their_ends_and_load() {
+    use bomp::moveit::generate::{generate, read_manifest, ProblemKind};
+    let kinds = [ProblemKind::Shelf, ProblemKind::Table, ProblemKind::Cage];
+    let urdf = root().join("robots/assets/ur5/ur5.urdf");
+    let (a, b) = (tmpdir("gen-a"), tmpdir("gen-b"));
+    for d in [&a, &b] {
+        let m = generate(
+            &urdf,
+            &MoveItOptions::default(),
+            &kinds,
+            3,
+            4,
+            d,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(m.problems.len(), 3);
+    }
+    let (m, _) = read_manifest(&a).unwrap();
+    for (e, kind) in m.problems.iter().zip(kinds) {
+        assert_eq!(e.kind, kind);
+        assert!((10..=30).contains(&e.shapes), "{} shapes", e.shapes);
+        for f in [&e.scene, &e.request] {
+            assert_eq!(
+                std::fs::read_to_string(a.join(f)).unwrap(),
+                std::fs::read_to_string(b.join(f)).unwrap(),
+                "{f} differs between two runs"
+            );
+        }
+        let p = MoveItProblem::load(
+            &MoveItFiles {
+                urdf: urdf.clone(),
+                srdf: None,
+                scene: a.join(&e.scene),
+                request: a.join(&e.request),
+            },
+            &MoveItOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(p.env.objects().len(), e.shapes - 1, "all but the floor");
+        assert!(p.clearance(&p.request.start).unwrap() >= 0.01);
+        assert!(p.clearance(&p.request.goal).unwrap() >= 0.01);
+    }
+}
+
+#[test]
+fn the_ur10_urdf_follows_the_ur10_dh_parameters() {
+    use bomp_robots::{SerialChain, Ur5};
+    use nalgebra::{Isometry3, Matrix4};
+    // Standard DH: Rz(θ) Tz(d) Tx(a) Rx(α).
+    let dh = |q: &[f64], d: &[f64; 6], a: &[f64; 6]| {
+        let alpha = [
+            std::f64::consts::FRAC_PI_2,
+            0.0,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            -std::f64::consts::FRAC_PI_2,
+            0.0,
+        ];
+        (0..6).fold(Matrix4::identity(), |m, i| {
+            let (ct, st, ca, sa) = (q[i].cos(), q[i].sin(), alpha[i].cos(), alpha[i].sin());
+            m * Matrix4::new(
+                ct,
+                -st * ca,
+                st * sa,
+                a[i] * ct,
+                st,
+                ct * ca,
+                -ct * sa,
+                a[i] * st,
+                0.0,
+                sa,
+                ca,
+                d[i],
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            )
+        })
+    };
+    let iso = |m: Matrix4<f64>| {
+        let r = nalgebra::Rotation3::from_matrix_unchecked(m.fixed_view::<3, 3>(0, 0).into_owned());
+        Isometry3::from_parts(
+            nalgebra::Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+            nalgebra::UnitQuaternion::from_rotation_matrix(&r),
+        )
+    };
+    let ur5 = Ur5::new();
+    let (d5, a5) = (bomp_robots::UR5_D, bomp_robots::UR5_A);
+    let q0 = [0.3, -1.0, 1.2, -0.4, 0.8, 0.5];
+    // The flange convention of the UR5's URDF (tool0 in the DH tip frame).
+    let flange =
+        (Ur5::base_from_dh() * iso(dh(&q0, &d5, &a5))).inverse() * ur5.tip_pose(&q0).unwrap();
+    let ur10 = SerialChain::from_urdf_file(
+        &root().join("robots/assets/ur10/ur10.urdf"),
+        "base_link",
+        "tool0",
+    )
+    .unwrap();
+    let d10 = [0.1273, 0.0, 0.0, 0.163941, 0.1157, 0.0922];
+    let a10 = [0.0, -0.612, -0.5723, 0.0, 0.0, 0.0];
+    let mut rng = bomp::scene::SplitMix64(3);
+    for _ in 0..50 {
+        let q: Vec<f64> = (0..6).map(|_| rng.uniform(-3.0, 3.0)).collect();
+        let want = Ur5::base_from_dh() * iso(dh(&q, &d10, &a10)) * flange;
+        let got = ur10.tip_pose(&q).unwrap();
+        assert!((want.translation.vector - got.translation.vector).norm() < 1e-9);
+        assert!(want.rotation.angle_to(&got.rotation) < 1e-9);
+    }
+    let l = ur10.limits();
+    assert!((l.velocity[0] - 2.0 * std::f64::consts::PI / 3.0).abs() < 1e-12);
+    assert!((l.velocity[3] - std::f64::consts::PI).abs() < 1e-12);
 }

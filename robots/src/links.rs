@@ -445,12 +445,14 @@ pub fn fit_link_capsules_held(
                     message: format!("held joint '{name}' is not a joint of the URDF"),
                 })
             }
-            Some(j) if chain_links.contains(&j.child.link) => return Err(RobotError::Config {
-                message: format!(
+            Some(j) if chain_links.contains(&j.child.link) => {
+                return Err(RobotError::Config {
+                    message: format!(
                     "held joint '{name}' moves chain link '{}'; only joints off the chain are held",
                     j.child.link
                 ),
-            }),
+                })
+            }
             Some(_) => {}
         }
         if !held[name].is_finite() {

@@ -91,8 +91,10 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Training records for the learned warm start: generate (sharded, resumable) or inspect.
     Dataset(dataset::DatasetArgs),
-    /// Plan a scene's pick and write the trajectory file.
+    /// Plan a scene's pick (or a MoveIt problem) and write the trajectory file.
     Plan(plan::PlanArgs),
+    /// Generated MoveIt problems (shelf, table, cage) for any URDF arm: generate, bench.
+    Moveit(moveit::MoveItCmdArgs),
     /// Empty simulated bins pick by pick: plan, execute each plan in the physics simulation,
     /// count contacts and failures, report picks per hour.
     Pick(pick::PickArgs),
@@ -178,6 +180,7 @@ pub fn run(cli: Cli, out: &mut dyn std::io::Write) -> Result<(), BompError> {
         Command::Dataset(args) => dataset::run(args, quiet, out),
         Command::Fk(args) => fk::run(args, out),
         Command::Plan(args) => plan::run(args, out),
+        Command::Moveit(args) => moveit::run_cmd(args, quiet, out),
         Command::Pick(args) => pick::run(args, quiet, out),
         Command::Perceive(args) => perceive::run(args, quiet, out),
         Command::Verify(args) => verify::run(args, out),

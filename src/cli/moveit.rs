@@ -7,11 +7,13 @@ use serde_json::json;
 
 use super::plan::{BackendArg, ModeArg, WarmStartArg};
 use super::{write_atomic, WorkcellArg};
-use crate::moveit::{MoveItFiles, MoveItOptions, MoveItProblem};
+use crate::moveit::{
+    plan_reseeded, MoveItFiles, MoveItOptions, MoveItProblem, SeedSettings, SeededPlan,
+};
 use crate::pipeline::BackendKind;
 use crate::trajectory_file::{trajectory_json, TrajectoryFile, TrajectoryFileInput};
 use crate::verify::VerifySettings;
-use crate::{BompError, PlanReport, PlanStatus, Planner, PlannerSettings, SearchMode};
+use crate::{BompError, PlanStatus, PlannerSettings, SearchMode};
 use bomp_robots::Robot;
 use bomp_solvers::QpBackend;
 
@@ -44,6 +46,10 @@ pub struct MoveItArgs {
     /// Jerk limit of every joint, rad/s³ (the URDF has none; default 500).
     #[arg(long, value_name = "RAD_PER_S3", requires = "urdf")]
     pub jerk: Option<f64>,
+    /// Do not seed again (from an RRT* path and via points) when the SQP from the warm start
+    /// ends infeasible.
+    #[arg(long, requires = "urdf")]
+    pub no_reseed: bool,
 }
 
 impl MoveItArgs {
@@ -87,22 +93,77 @@ pub(super) struct PlanChoice {
     pub warm_start: Option<WarmStartArg>,
     pub out: Option<PathBuf>,
     pub sample_period: Option<f64>,
+    pub reseed: bool,
 }
 
 fn plan_with<Q: QpBackend>(
     p: &MoveItProblem,
-    backend: Q,
+    backend: &dyn Fn() -> Q,
     settings: PlannerSettings,
     ruckig: bool,
-) -> Result<PlanReport, BompError> {
-    let problem = p.planning_problem()?;
-    let mut planner = Planner::new(p.robot.clone(), &p.env, backend).with_settings(settings);
-    if ruckig {
-        planner = planner.with_warm_starter(Box::new(crate::warmstart::RuckigWarmStart::default()));
+    seeds: &SeedSettings,
+) -> Result<SeededPlan, BompError> {
+    let primary: Box<dyn crate::warmstart::WarmStarter> = if ruckig {
+        Box::new(crate::warmstart::RuckigWarmStart::default())
+    } else {
+        Box::new(crate::warmstart::LinearWarmStart::default())
+    };
+    plan_reseeded(p, backend, &settings, primary, seeds)
+}
+
+/// The seeds: the defaults with `iterations` for RRT-Connect, or none.
+fn seed_settings(reseed: bool, iterations: usize) -> SeedSettings {
+    if reseed {
+        SeedSettings {
+            rrt_iterations: iterations,
+            ..SeedSettings::default()
+        }
+    } else {
+        SeedSettings {
+            rrt: false,
+            alternatives: 0,
+            ..SeedSettings::default()
+        }
     }
-    planner
-        .plan(&problem)
-        .map_err(|e| BompError::plan("plan", e))
+}
+
+/// Plans `p` with the chosen backend (see [`plan_reseeded`]).
+pub(crate) fn plan_moveit(
+    p: &MoveItProblem,
+    backend: BackendArg,
+    settings: PlannerSettings,
+    ruckig: bool,
+    seeds: &SeedSettings,
+) -> Result<SeededPlan, BompError> {
+    match BackendKind::from(backend) {
+        BackendKind::Clarabel => plan_with(
+            p,
+            &|| bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+            settings,
+            ruckig,
+            seeds,
+        ),
+        BackendKind::Riccati => plan_with(
+            p,
+            &|| bomp_solvers::RiccatiBackend::new(crate::planner_riccati_settings()),
+            settings,
+            ruckig,
+            seeds,
+        ),
+        #[cfg(feature = "osqp")]
+        BackendKind::Osqp => plan_with(
+            p,
+            &|| bomp_solvers::OsqpBackend::new(Default::default()),
+            settings,
+            ruckig,
+            seeds,
+        ),
+        #[cfg(not(feature = "osqp"))]
+        BackendKind::Osqp => Err(BompError::invalid(
+            "--backend",
+            "osqp needs the `osqp` cargo feature (and cmake): build with --features osqp",
+        )),
+    }
 }
 
 /// Plans a MoveIt problem, prints the summary and writes the trajectory.
@@ -128,7 +189,7 @@ pub(super) fn run_plan(
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,
         },
-        ..PlannerSettings::default()
+        ..crate::moveit::moveit_planner_settings()
     };
     if let Some(t) = p.request.allowed_planning_time {
         settings.time_limit = t;
@@ -162,34 +223,14 @@ pub(super) fn run_plan(
             }
         ),
     )?;
-    let report = match BackendKind::from(choice.backend) {
-        BackendKind::Clarabel => plan_with(
-            &p,
-            bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
-            settings.clone(),
-            ruckig,
-        )?,
-        BackendKind::Riccati => plan_with(
-            &p,
-            bomp_solvers::RiccatiBackend::new(crate::planner_riccati_settings()),
-            settings.clone(),
-            ruckig,
-        )?,
-        #[cfg(feature = "osqp")]
-        BackendKind::Osqp => plan_with(
-            &p,
-            bomp_solvers::OsqpBackend::new(Default::default()),
-            settings.clone(),
-            ruckig,
-        )?,
-        #[cfg(not(feature = "osqp"))]
-        BackendKind::Osqp => {
-            return Err(BompError::invalid(
-                "--backend",
-                "osqp needs the `osqp` cargo feature (and cmake): build with --features osqp",
-            ))
-        }
-    };
+    let seeded = plan_moveit(
+        &p,
+        choice.backend,
+        settings.clone(),
+        ruckig,
+        &seed_settings(choice.reseed, SeedSettings::default().rrt_iterations),
+    )?;
+    let report = &seeded.report;
     let m = &report.metrics;
     line(out, format!("status     {}", report.status.as_str()))?;
     if let Some(d) = &report.detail {
@@ -212,12 +253,20 @@ pub(super) fn run_plan(
     line(
         out,
         format!(
-            "compute    {:.3} s ({} QP solves, {} durations tried, warm start {})",
-            m.compute_s,
+            "compute    {:.3} s (the last attempt: {} QP solves, {} durations tried)",
+            seeded.compute_s,
             m.qp_solves,
             m.trials.len(),
-            m.warm_start
         ),
+    )?;
+    let tried: Vec<String> = seeded
+        .attempts
+        .iter()
+        .map(|a| format!("{} {} {:.3} s", a.seed, a.status.as_str(), a.compute_s))
+        .collect();
+    line(
+        out,
+        format!("seed       {} (tried: {})", seeded.seed, tried.join(", ")),
     )?;
     if let (Some(path), Some(t)) = (&choice.out, &report.trajectory) {
         let caps = p.capsules();
@@ -238,6 +287,9 @@ pub(super) fn run_plan(
             "scene": p.scene_name,
             "group_name": p.request.group_name,
             "held_joints": p.request.held,
+            "seed": seeded.seed,
+            "attempts": seeded.attempts,
+            "compute_s": seeded.compute_s,
         });
         write_atomic(
             path,
@@ -281,4 +333,298 @@ pub(super) fn run_verify(
         ..VerifySettings::default()
     };
     p.verify(&file.trajectory(), &settings)
+}
+
+/// `bomp moveit`: generated MoveIt problems.
+#[derive(Debug, clap::Args)]
+pub struct MoveItCmdArgs {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: MoveItCommand,
+}
+
+/// The `moveit` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum MoveItCommand {
+    /// Write seeded shelf, table and cage problems for an arm as MoveIt YAML.
+    Generate(GenerateArgs),
+    /// Plan and verify every problem of a generated set; print success and compute, write
+    /// one JSON record per problem.
+    Bench(MoveItBenchArgs),
+}
+
+/// Arguments of `bomp moveit generate`.
+#[derive(Debug, clap::Args)]
+pub struct GenerateArgs {
+    /// The arm's URDF.
+    #[arg(long, value_name = "FILE")]
+    pub urdf: PathBuf,
+    /// Number of problems.
+    #[arg(long, default_value_t = 60)]
+    pub count: usize,
+    /// Seed (a problem depends only on the seed and its index).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Kinds, cycled in order.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "shelf,table,cage"
+    )]
+    pub kinds: Vec<crate::moveit::generate::ProblemKind>,
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Last link of the chain (default: the child of the deepest movable joint).
+    #[arg(long, value_name = "LINK")]
+    pub tip_link: Option<String>,
+}
+
+/// Arguments of `bomp moveit bench`.
+#[derive(Debug, clap::Args)]
+pub struct MoveItBenchArgs {
+    /// A folder written by `bomp moveit generate`.
+    #[arg(long, value_name = "DIR")]
+    pub dir: PathBuf,
+    /// The arm's URDF (default: the one the manifest names).
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// QP backend.
+    #[arg(long, value_enum, default_value_t = BackendArg::Clarabel)]
+    pub backend: BackendArg,
+    /// Time search.
+    #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]
+    pub mode: ModeArg,
+    /// Do not seed again when the first SQP ends infeasible.
+    #[arg(long)]
+    pub no_reseed: bool,
+    /// RRT-Connect's iteration cap for the path seed.
+    #[arg(long, default_value_t = 4000)]
+    pub rrt_iterations: usize,
+    /// Last link of the chain (default: the child of the deepest movable joint).
+    #[arg(long, value_name = "LINK")]
+    pub tip_link: Option<String>,
+    /// Where to write the records (JSON lines).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// One problem's outcome in `bomp moveit bench`.
+#[derive(Debug, serde::Serialize)]
+struct BenchRecord {
+    name: String,
+    kind: crate::moveit::generate::ProblemKind,
+    shapes: usize,
+    status: &'static str,
+    verified: bool,
+    failed_checks: Vec<&'static str>,
+    seed: String,
+    attempts: Vec<crate::moveit::Attempt>,
+    compute_s: f64,
+    duration_s: Option<f64>,
+    min_link_distance: Option<f64>,
+}
+
+pub(super) fn run_cmd(
+    args: MoveItCmdArgs,
+    quiet: bool,
+    out: &mut dyn std::io::Write,
+) -> Result<(), BompError> {
+    match args.command {
+        MoveItCommand::Generate(g) => {
+            let bar = super::progress(g.count as u64, quiet, "problems");
+            let options = MoveItOptions {
+                tip_link: g.tip_link.clone(),
+                ..MoveItOptions::default()
+            };
+            let m = crate::moveit::generate::generate(
+                &g.urdf,
+                &options,
+                &g.kinds,
+                g.count,
+                g.seed,
+                &g.out,
+                &mut |k| bar.set_position(k as u64),
+            )?;
+            bar.finish_and_clear();
+            let shapes: Vec<usize> = m.problems.iter().map(|p| p.shapes).collect();
+            line(
+                out,
+                format!(
+                    "wrote      {} problems to {} (reach {:.3} m; {}–{} shapes each; {} scenes redrawn)",
+                    m.problems.len(),
+                    g.out.display(),
+                    m.reach,
+                    shapes.iter().min().copied().unwrap_or(0),
+                    shapes.iter().max().copied().unwrap_or(0),
+                    m.redrawn
+                ),
+            )
+        }
+        MoveItCommand::Bench(b) => run_bench(b, quiet, out),
+    }
+}
+
+fn run_bench(
+    b: MoveItBenchArgs,
+    quiet: bool,
+    out: &mut dyn std::io::Write,
+) -> Result<(), BompError> {
+    let (manifest, _) = crate::moveit::generate::read_manifest(&b.dir)?;
+    let urdf = b
+        .urdf
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(&manifest.urdf));
+    let settings = PlannerSettings {
+        mode: match b.mode {
+            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
+            ModeArg::Optimal => SearchMode::Optimal,
+        },
+        ..crate::moveit::moveit_planner_settings()
+    };
+    let options = MoveItOptions {
+        tip_link: b.tip_link.clone(),
+        ..MoveItOptions::default()
+    };
+    let bar = super::progress(manifest.problems.len() as u64, quiet, "problems");
+    let mut records = Vec::new();
+    let mut jsonl = String::new();
+    for entry in &manifest.problems {
+        let files = MoveItFiles {
+            urdf: urdf.clone(),
+            srdf: None,
+            scene: b.dir.join(&entry.scene),
+            request: b.dir.join(&entry.request),
+        };
+        let p = MoveItProblem::load(&files, &options)?;
+        let mut s = settings.clone();
+        if let Some(t) = p.request.allowed_planning_time {
+            s.time_limit = t;
+        }
+        let seeded = plan_moveit(
+            &p,
+            b.backend,
+            s,
+            false,
+            &seed_settings(!b.no_reseed, b.rrt_iterations),
+        )?;
+        let (verified, failed, min_link) = match &seeded.report.trajectory {
+            Some(t) if seeded.report.status == PlanStatus::Solved => {
+                let v = p.verify(t, &VerifySettings::default())?;
+                let links = v.checks.iter().find(|c| c.name == "links").map(|c| c.value);
+                (
+                    v.passed,
+                    v.checks
+                        .iter()
+                        .filter(|c| !c.passed)
+                        .map(|c| c.name)
+                        .collect(),
+                    links,
+                )
+            }
+            _ => (false, Vec::new(), None),
+        };
+        let r = BenchRecord {
+            name: entry.name.clone(),
+            kind: entry.kind,
+            shapes: entry.shapes,
+            status: seeded.report.status.as_str(),
+            verified,
+            failed_checks: failed,
+            seed: seeded.seed.clone(),
+            attempts: seeded.attempts.clone(),
+            compute_s: seeded.compute_s,
+            duration_s: seeded.report.trajectory.as_ref().map(|t| t.duration()),
+            min_link_distance: min_link,
+        };
+        jsonl.push_str(
+            &serde_json::to_string(&r).map_err(|e| BompError::invalid("record", e.to_string()))?,
+        );
+        jsonl.push('\n');
+        records.push(r);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if let Some(path) = &b.out {
+        write_atomic(path, &jsonl)?;
+    }
+    let n = records.len();
+    let ok = records.iter().filter(|r| r.verified).count();
+    let solved = records.iter().filter(|r| r.status == "solved").count();
+    let mut c: Vec<f64> = records.iter().map(|r| r.compute_s).collect();
+    c.sort_by(f64::total_cmp);
+    let q = |f: f64| {
+        c.get(((n as f64 - 1.0) * f).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let pct = |k: usize| 100.0 * k as f64 / n.max(1) as f64;
+    line(out, format!("problems   {n} ({})", b.dir.display()))?;
+    line(
+        out,
+        format!(
+            "solved     {solved} ({:.1} %), verified {ok} ({:.1} %)",
+            pct(solved),
+            pct(ok)
+        ),
+    )?;
+    line(
+        out,
+        format!(
+            "compute    median {:.3} s, p90 {:.3} s, max {:.3} s (every problem, failures included)",
+            q(0.5),
+            q(0.9),
+            c.last().copied().unwrap_or(f64::NAN)
+        ),
+    )?;
+    let mut seeds: Vec<(String, usize)> = Vec::new();
+    for r in records.iter().filter(|r| r.verified) {
+        let key = if r.seed.starts_with("via-") {
+            "via".to_string()
+        } else {
+            r.seed.clone()
+        };
+        match seeds.iter_mut().find(|(k, _)| *k == key) {
+            Some(e) => e.1 += 1,
+            None => seeds.push((key, 1)),
+        }
+    }
+    line(
+        out,
+        format!(
+            "solved by  {}",
+            seeds
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    )?;
+    for kind in [
+        crate::moveit::generate::ProblemKind::Shelf,
+        crate::moveit::generate::ProblemKind::Table,
+        crate::moveit::generate::ProblemKind::Cage,
+    ] {
+        let of: Vec<&BenchRecord> = records.iter().filter(|r| r.kind == kind).collect();
+        if of.is_empty() {
+            continue;
+        }
+        let mut c: Vec<f64> = of.iter().map(|r| r.compute_s).collect();
+        c.sort_by(f64::total_cmp);
+        line(
+            out,
+            format!(
+                "{:<10} {}/{} verified, median compute {:.3} s",
+                kind.as_str(),
+                of.iter().filter(|r| r.verified).count(),
+                of.len(),
+                c[c.len() / 2]
+            ),
+        )?;
+    }
+    if let Some(path) = &b.out {
+        line(out, format!("wrote      {}", path.display()))?;
+    }
+    Ok(())
 }

@@ -170,6 +170,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
             warm_start: args.warm_start,
             out: args.out.clone(),
             sample_period: args.sample_period,
+            reseed: !args.moveit.no_reseed,
         };
         return super::moveit::run_plan(problem, choice, out);
     }

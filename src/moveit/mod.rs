@@ -24,8 +24,11 @@
 //!   only a start or goal whose capsules penetrate an object is `start_in_collision` /
 //!   `goal_in_collision`.
 
+pub mod connect;
+pub mod generate;
 pub mod request;
 pub mod scene;
+pub mod seeds;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -39,9 +42,22 @@ use nalgebra::Isometry3;
 
 pub use request::{read_motion_plan_request, MoveItRequest};
 pub use scene::{read_planning_scene, AllowedCollisions, Frames, MoveItScene};
+pub use seeds::{plan_reseeded, Attempt, SeedSettings, SeededPlan};
 
 use crate::verify::{trajectory_checks, Check, VerifyReport, VerifySettings};
 use crate::{BompError, PlanningProblem, Trajectory};
+
+/// The planner's settings for MoveIt problems: the defaults, with an infeasible duration given
+/// up once a penalty round brings the least-violating iterate less than 1 mm closer to
+/// feasibility (`min_round_improvement`), so a stuck start is ruled out quickly and the other
+/// seeds get the time.
+pub fn moveit_planner_settings() -> crate::PlannerSettings {
+    crate::PlannerSettings {
+        min_round_improvement: 0.001,
+        lift_seed: crate::LiftSeed::Off,
+        ..crate::PlannerSettings::default()
+    }
+}
 
 /// How a MoveIt problem is read (see the [module docs](self)).
 #[derive(Clone, Debug, PartialEq)]
@@ -134,7 +150,10 @@ fn srdf_planning_frames(text: &str, path: &Path) -> Result<Vec<String>, BompErro
 }
 
 /// The URDF's root link and the default tip: the child of the deepest movable joint.
-fn default_chain(urdf: &urdf_rs::Robot, path: &Path) -> Result<(String, String), BompError> {
+pub(crate) fn default_chain(
+    urdf: &urdf_rs::Robot,
+    path: &Path,
+) -> Result<(String, String), BompError> {
     let children: Vec<&str> = urdf.joints.iter().map(|j| j.child.link.as_str()).collect();
     let roots: Vec<&str> = urdf
         .links

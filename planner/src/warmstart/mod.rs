@@ -317,6 +317,136 @@ fn fitted_or_at_rest(q: Vec<f64>, n: usize, t_step: f64) -> Trajectory {
     })
 }
 
+/// A geometric joint-space path (waypoints from the start to the goal, e.g. a sampling
+/// planner's) resampled onto the horizon: the `H + 1` knots are equally spaced along the path's
+/// length (Euclidean in joint space) and fitted with consistent dynamics. Its duration is
+/// `t_step` when given, else the straight line's `t_step` stretched by the path's length over
+/// the straight distance (a detour takes longer).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathWarmStart {
+    /// A name for reports (`"rrt"`).
+    pub name: String,
+    /// Waypoints, rad; the first must be the start and the last the goal.
+    pub path: Vec<Vec<f64>>,
+    /// Segment duration, s (`None`: see the type's docs).
+    pub t_step: Option<f64>,
+    /// The straight line's segment duration the default stretches, s (default 0.160).
+    pub straight_t_step: f64,
+}
+
+impl PathWarmStart {
+    /// The path with the default duration rule.
+    pub fn new(name: impl Into<String>, path: Vec<Vec<f64>>) -> Self {
+        Self {
+            name: name.into(),
+            path,
+            t_step: None,
+            straight_t_step: 0.160,
+        }
+    }
+
+    /// The `horizon + 1` knots, equally spaced along the path (row-major, `n` per knot).
+    pub fn knots(&self, horizon: usize) -> Vec<f64> {
+        let n = self.path.first().map_or(0, Vec::len);
+        let seg: Vec<f64> = self
+            .path
+            .windows(2)
+            .map(|w| {
+                w[0].iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        let total: f64 = seg.iter().sum();
+        let mut out = Vec::with_capacity((horizon + 1) * n);
+        let (mut k, mut before) = (0usize, 0.0);
+        for t in 0..=horizon {
+            let s = total * t as f64 / horizon as f64;
+            while k + 1 < seg.len() && before + seg[k] < s {
+                before += seg[k];
+                k += 1;
+            }
+            if seg.is_empty() {
+                out.extend_from_slice(&self.path[0]);
+                continue;
+            }
+            let f = if seg[k] > 0.0 {
+                ((s - before) / seg[k]).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            out.extend(
+                self.path[k]
+                    .iter()
+                    .zip(&self.path[k + 1])
+                    .map(|(a, b)| a + f * (b - a)),
+            );
+        }
+        out
+    }
+}
+
+impl WarmStarter for PathWarmStart {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn warm_start(&self, r: &WarmStartRequest<'_>) -> Result<WarmStart, PlanError> {
+        let n = r.start.len();
+        let bad = |m: String| PlanError::Invalid {
+            what: format!("{} warm start path", self.name),
+            message: m,
+        };
+        if self.path.len() < 2 || self.path.iter().any(|p| p.len() != n) {
+            return Err(bad(format!(
+                "needs at least two waypoints of {n} joints, got {} waypoint(s)",
+                self.path.len()
+            )));
+        }
+        if self.path.iter().flatten().any(|x| !x.is_finite()) {
+            return Err(bad("has a non-finite joint value".into()));
+        }
+        let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
+        if !close(&self.path[0], r.start) || !close(&self.path[self.path.len() - 1], r.goal) {
+            return Err(bad("must begin at the start and end at the goal".into()));
+        }
+        let length: f64 = self
+            .path
+            .windows(2)
+            .map(|w| {
+                w[0].iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .sum();
+        let straight = r
+            .start
+            .iter()
+            .zip(r.goal)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let t_step = match self.t_step {
+            Some(t) if t.is_finite() && t > 0.0 => t,
+            Some(t) => return Err(bad(format!("t_step {t} s; give a positive duration"))),
+            None => {
+                self.straight_t_step
+                    * if straight > 1e-9 {
+                        (length / straight).max(1.0)
+                    } else {
+                        1.0
+                    }
+            }
+        };
+        Ok(WarmStart {
+            trajectory: fitted_or_at_rest(self.knots(r.horizon), n, t_step),
+        })
+    }
+}
+
 /// The strong non-learned start the learned one must beat: `t_step` from the jerk-limited
 /// time-optimal rest-to-rest time of the slowest joint (the ruckig-style seven-phase profile,
 /// [`t_step_lower_bound`](crate::timeopt::t_step_lower_bound)) times a factor fitted on the
