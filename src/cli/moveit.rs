@@ -402,6 +402,10 @@ pub struct MoveItBenchArgs {
     /// RRT-Connect's iteration cap for the path seed.
     #[arg(long, default_value_t = 4000)]
     pub rrt_iterations: usize,
+    /// Plan with the bin cell's planner settings (`PlannerSettings::default()`: lift-first
+    /// seeds, every penalty round run) instead of the MoveIt ones, for ablations.
+    #[arg(long)]
+    pub bin_settings: bool,
     /// Last link of the chain (default: the child of the deepest movable joint).
     #[arg(long, value_name = "LINK")]
     pub tip_link: Option<String>,
@@ -481,7 +485,11 @@ fn run_bench(
             ModeArg::FirstFeasible => SearchMode::FirstFeasible,
             ModeArg::Optimal => SearchMode::Optimal,
         },
-        ..crate::moveit::moveit_planner_settings()
+        ..if b.bin_settings {
+            PlannerSettings::default()
+        } else {
+            crate::moveit::moveit_planner_settings()
+        }
     };
     let options = MoveItOptions {
         tip_link: b.tip_link.clone(),
