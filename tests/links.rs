@@ -9,6 +9,15 @@ use bomp_robots::{AttachedCapsule, CapsuleRole, Robot};
 use bomp_solvers::{ClarabelBackend, QpBackend};
 use nalgebra::Isometry3;
 
+/// The UR5's links from the upper arm to wrist 3 (the default checks the forearm and wrists).
+const ARM_LINKS: [&str; 5] = [
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+];
+
 fn cell(links: Option<Vec<String>>) -> bomp::LoadedWorkcell {
     let mut w = Workcell::default();
     w.robot.collision_links = links;
@@ -97,13 +106,7 @@ fn a_forearm_in_the_way_is_planned_around_and_ignored_without_links() {
 fn a_wrist_folded_into_the_upper_arm_is_a_start_in_collision_unless_the_srdf_allows_it() {
     let dir = std::env::temp_dir().join(format!("bomp-selfcoll-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let links = [
-        "upper_arm_link",
-        "forearm_link",
-        "wrist_1_link",
-        "wrist_2_link",
-        "wrist_3_link",
-    ];
+    let links = ARM_LINKS;
     let load = |srdf: Option<&str>| {
         let mut w = Workcell::default();
         w.robot.collision_links = Some(links.map(String::from).to_vec());
@@ -205,17 +208,7 @@ fn self_collision_gradients_match_finite_differences() {
     use proptest::prelude::*;
     use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
     let mut w = Workcell::default();
-    w.robot.collision_links = Some(
-        [
-            "upper_arm_link",
-            "forearm_link",
-            "wrist_1_link",
-            "wrist_2_link",
-            "wrist_3_link",
-        ]
-        .map(String::from)
-        .to_vec(),
-    );
+    w.robot.collision_links = Some(ARM_LINKS.map(String::from).to_vec());
     let cell = w.load(std::path::Path::new(".")).unwrap();
     let caps = cell.robot_capsules();
     let free = FreeSpaceEnv;

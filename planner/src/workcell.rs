@@ -205,10 +205,18 @@ impl LoadedWorkcell {
     /// Every capsule of the robot itself: the tool's (tip frame), then the links' (each on its
     /// link). The planner, `verify` and the baselines check all of them.
     pub fn robot_capsules(&self) -> Vec<bomp_robots::AttachedCapsule> {
-        let mut c = self.spec.tool.capsules();
-        c.extend(self.link_capsules.iter().map(|f| f.attached()));
-        c
+        robot_capsules(&self.spec.tool, &self.link_capsules)
     }
+}
+
+/// The tool's capsules (tip frame), then the links' (each on its link).
+fn robot_capsules(
+    tool: &Tool,
+    links: &[bomp_robots::FittedCapsule],
+) -> Vec<bomp_robots::AttachedCapsule> {
+    let mut c = tool.capsules();
+    c.extend(links.iter().map(|f| f.attached()));
+    c
 }
 
 impl Workcell {
@@ -263,8 +271,7 @@ impl Workcell {
         self.boxes.validate()?;
         let (robot, reference_q) = self.robot.load_with(registry, base_dir)?;
         let link_capsules = self.robot.link_capsules(robot.link_names(), base_dir)?;
-        let mut capsules = self.tool.capsules();
-        capsules.extend(link_capsules.iter().map(|f| f.attached()));
+        let capsules = robot_capsules(&self.tool, &link_capsules);
         let self_pairs = self.robot.self_pairs(
             &robot,
             &capsules,

@@ -394,10 +394,19 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         }
         let mut shapes = Vec::with_capacity(self.num_shapes());
         self.world_shapes(q, &mut shapes)?;
-        Ok((0..self.self_pairs.len())
-            .map(|p| self.self_contact(&shapes, p))
+        Ok(self.self_contacts_among(&shapes, max_distance))
+    }
+
+    /// [`CollisionModel::self_contacts`] among world shapes already computed.
+    fn self_contacts_among(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        max_distance: f64,
+    ) -> Vec<SelfContact> {
+        (0..self.self_pairs.len())
+            .map(|p| self.self_contact(shapes, p))
             .filter(|c| c.distance < max_distance)
-            .collect())
+            .collect()
     }
 
     /// `"<shape> vs <shape> (self-collision)"` for reports.
@@ -693,17 +702,26 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     ) -> Result<Vec<ShapeContact>, PlanError> {
         let mut shapes = Vec::with_capacity(self.num_shapes());
         self.world_shapes(q, &mut shapes)?;
+        Ok(self.contacts_among(&shapes, max_distance))
+    }
+
+    /// [`CollisionModel::config_contacts`] of world shapes already computed.
+    fn contacts_among(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        max_distance: f64,
+    ) -> Vec<ShapeContact> {
         let mut buf = Vec::new();
         let mut out = Vec::new();
-        for (i, (s, _, _)) in shapes.iter().enumerate() {
+        for (i, (s, _, pose)) in shapes.iter().enumerate() {
             self.env.contacts(s, max_distance, &mut buf);
             out.extend(buf.iter().map(|c| ShapeContact {
                 shape: i,
                 contact: *c,
-                pose_world_link: shapes[i].2,
+                pose_world_link: *pose,
             }));
         }
-        Ok(out)
+        out
     }
 
     /// Smallest inflated signed distance of the shapes at configuration `q` (m), looking
@@ -746,13 +764,17 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     /// by their own rule); capped at `activation + acceptance`.
     pub fn config_margin(&self, q: &[f64]) -> Result<f64, PlanError> {
         let cap = self.activation + self.acceptance;
+        // One forward kinematics for both the self pairs and the obstacles.
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        self.world_shapes(q, &mut shapes)?;
+        let horizon = self.activation.max(0.0);
         let own = self
-            .self_contacts(q, self.activation.max(0.0))?
+            .self_contacts_among(&shapes, horizon)
             .iter()
             .map(|c| c.distance + self.acceptance)
             .fold(cap, f64::min);
         Ok(self
-            .config_contacts(q, self.activation.max(0.0))?
+            .contacts_among(&shapes, horizon)
             .iter()
             .map(|c| self.margin_of(c.shape, &c.contact, &c.pose_world_link))
             .fold(own, f64::min))
