@@ -692,8 +692,8 @@ pub fn markdown_table(
 ) -> String {
     let mut s = String::new();
     s.push_str(&format!("{scenes} feasible scenes ({excluded} excluded: no feasible grasp). Times are mean ± std over successes.\n\n"));
-    s.push_str("| Algorithm | Success Rate | Exec. Time (s) | Compute Time (s) | Total Time (s) | Jerk-limited | Max jerk (rad/s³) | Exact-geometry success | Exec. / bound |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| Algorithm | Success Rate | Exec. Time (s) | Compute Time (s) | Total Time (s) | Jerk-limited | Max jerk (rad/s³) | Exact-geometry success | Exec. / bound | Min link clearance (mm) |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     let f = |x: Option<(f64, f64)>| {
         x.map(|(m, sd)| format!("{m:.3} ± {sd:.3}"))
             .unwrap_or_else(|| "–".into())
@@ -701,7 +701,7 @@ pub fn markdown_table(
     for &m in methods {
         if let Some(why) = m.unavailable() {
             s.push_str(&format!(
-                "| {} | not available ({why}) | | | | | | | |\n",
+                "| {} | not available ({why}) | | | | | | | | |\n",
                 m.name()
             ));
             continue;
@@ -721,8 +721,14 @@ pub fn markdown_table(
         let mj = ok.iter().filter_map(|r| r.max_jerk).fold(0.0, f64::max);
         let exact = rs.iter().filter(|r| r.exact_ok).count();
         let ratio: Vec<f64> = ok.iter().filter_map(|r| r.time_ratio).collect();
+        // The smallest exact distance of any checked link over the successes (capped at 10 mm
+        // by `verify`).
+        let link = ok
+            .iter()
+            .flat_map(|r| r.link_clearance.iter().map(|(_, d)| *d))
+            .fold(f64::INFINITY, f64::min);
         s.push_str(&format!(
-            "| {} | {:.2}% | {} | {} | {} | {} | {} | {:.2}% | {} |\n",
+            "| {} | {:.2}% | {} | {} | {} | {} | {} | {:.2}% | {} | {} |\n",
             m.name(),
             100.0 * ok.len() as f64 / rs.len() as f64,
             f(mean_std(&exec)),
@@ -742,6 +748,11 @@ pub fn markdown_table(
             },
             100.0 * exact as f64 / rs.len() as f64,
             f(mean_std(&ratio)),
+            if link.is_finite() {
+                format!("{:.1}", 1e3 * link)
+            } else {
+                "–".into()
+            },
         ));
     }
     s.push_str(

@@ -58,6 +58,21 @@ fn bench_on_three_fixture_scenes_writes_every_methods_row() {
     }
     // The learned rows run (the shipped model): no row says "not available".
     assert!(!table.contains("not available"), "{table}");
+    // The last column: the smallest exact link distance over the method's successes, mm.
+    assert!(table.contains("| Min link clearance (mm) |"), "{table}");
+    let cold = table
+        .lines()
+        .find(|l| l.starts_with("| bomp-cold |"))
+        .unwrap();
+    let link: f64 = cold
+        .trim_end_matches('|')
+        .rsplit('|')
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    assert!((-1.0..=10.0).contains(&link), "{cold}");
     // every run of every available method is a JSON line with its verification outcome
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(&jsonl)
         .unwrap()
