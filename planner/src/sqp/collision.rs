@@ -383,6 +383,33 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         }
     }
 
+    /// Whether self pair `p` among `shapes` is certainly at least `horizon` apart (inflated, as
+    /// [`SelfContact::distance`]): the bounding-sphere test run before the segment–segment
+    /// closest points. Every point of a capsule's axis lies within half its length of the axis'
+    /// midpoint, so `|c_a − c_b| − h_a − h_b − r_a − r_b` (plus the inflation counted once) is a
+    /// lower bound of the distance.
+    #[inline]
+    fn self_pair_beyond(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        p: usize,
+        horizon: f64,
+    ) -> bool {
+        let (i, j) = self.self_pairs[p];
+        let (QueryShape::Capsule(a), QueryShape::Capsule(b)) = (&shapes[i].0, &shapes[j].0) else {
+            return false;
+        };
+        let (ca, cb) = (
+            nalgebra::center(&a.segment.a, &a.segment.b),
+            nalgebra::center(&b.segment.a, &b.segment.b),
+        );
+        let reach = 0.5 * (a.segment.a - a.segment.b).norm()
+            + 0.5 * (b.segment.a - b.segment.b).norm()
+            + a.radius
+            + b.radius;
+        (ca - cb).norm() - reach + self.inflation >= horizon
+    }
+
     /// Every self-collision pair's contact at `q` closer than `max_distance` (inflated).
     pub fn self_contacts(
         &self,
@@ -404,6 +431,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         max_distance: f64,
     ) -> Vec<SelfContact> {
         (0..self.self_pairs.len())
+            .filter(|&p| !self.self_pair_beyond(shapes, p, max_distance))
             .map(|p| self.self_contact(shapes, p))
             .filter(|c| c.distance < max_distance)
             .collect()
@@ -948,6 +976,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             // Self-collision pairs: d = |p_a − p_b| − r_a − r_b, ∂d/∂q = nᵀ (J_a(p_a) − J_b(p_b)).
             for p in 0..self.self_pairs.len() {
                 let idx = (k - 1) * slots + ns + p;
+                if self.self_pair_beyond(&shapes, p, self.activation) {
+                    if let Some(w) = weights_out.as_deref_mut() {
+                        w.push(self.speed_floor / k_total as f64);
+                    }
+                    continue;
+                }
                 let c = self.self_contact(&shapes, p);
                 if c.distance >= self.activation {
                     if let Some(w) = weights_out.as_deref_mut() {
@@ -1104,6 +1138,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     }
                 }
                 for p in 0..self.self_pairs.len() {
+                    if self.self_pair_beyond(&shapes, p, look) {
+                        continue;
+                    }
                     let c = self.self_contact(&shapes, p);
                     if c.distance >= look {
                         continue;
@@ -1135,5 +1172,66 @@ impl ShapeContact {
     /// The obstacle index.
     pub fn obstacle(&self) -> usize {
         self.contact.obstacle
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bomp_environments::{Capsule, SplitMix64};
+
+    /// The bounding-sphere cull never skips a pair closer than its horizon: on random capsule
+    /// pairs, "beyond" implies the exact (inflated) distance is at least the horizon.
+    #[test]
+    fn the_bounding_sphere_cull_is_a_lower_bound() {
+        struct NoEnv;
+        impl CollisionEnv for NoEnv {
+            fn clearance(&self, _: &Capsule, _: f64) -> Option<bomp_environments::Clearance> {
+                None
+            }
+            fn contacts(&self, _: &QueryShape, _: f64, out: &mut Vec<bomp_environments::Contact>) {
+                out.clear();
+            }
+            fn name(&self) -> &str {
+                "none"
+            }
+        }
+        let robot = bomp_robots::Ur5::new();
+        let mut model =
+            CollisionModel::new(&robot, &NoEnv, &[], &[], 0.01, 0.05, 0.1, 8, 0.01, 0.001);
+        model.self_pairs = vec![(0, 1)];
+        let mut rng = SplitMix64(11);
+        let (mut culled, mut kept) = (0, 0);
+        for _ in 0..20_000 {
+            let mut p = || {
+                Point3::new(
+                    rng.uniform(-0.5, 0.5),
+                    rng.uniform(-0.5, 0.5),
+                    rng.uniform(-0.5, 0.5),
+                )
+            };
+            let (a0, a1, b0, b1) = (p(), p(), p(), p());
+            let shapes = vec![
+                (
+                    QueryShape::Capsule(Capsule::new(a0, a1, 0.05)),
+                    0,
+                    Isometry3::identity(),
+                ),
+                (
+                    QueryShape::Capsule(Capsule::new(b0, b1, 0.03)),
+                    1,
+                    Isometry3::identity(),
+                ),
+            ];
+            let horizon = rng.uniform(0.0, 0.3);
+            if model.self_pair_beyond(&shapes, 0, horizon) {
+                culled += 1;
+                let d = model.self_contact(&shapes, 0).distance;
+                assert!(d >= horizon - 1e-12, "culled at {d} < {horizon}");
+            } else {
+                kept += 1;
+            }
+        }
+        assert!(culled > 1000 && kept > 1000, "culled {culled}, kept {kept}");
     }
 }
