@@ -612,3 +612,50 @@ fn the_ur10_urdf_follows_the_ur10_dh_parameters() {
     assert!((l.velocity[0] - 2.0 * std::f64::consts::PI / 3.0).abs() < 1e-12);
     assert!((l.velocity[3] - std::f64::consts::PI).abs() < 1e-12);
 }
+
+#[test]
+fn a_scene_round_trips_through_yaml() {
+    use bomp::moveit::{read_planning_scene, Frames};
+    let link = |_: &str| None;
+    let frames = Frames {
+        planning: vec!["base_link".into()],
+        link: &link,
+    };
+    // The fixture, with an ACM entry, a sphere and a mesh besides its boxes and cylinder.
+    let text = shelf_scene()
+        .replace(
+            "  entry_names: []\n  entry_values: []",
+            "  entry_names: [tin, wrist_3_link]\n  entry_values:\n    - enabled: [false, true]\n    - enabled: [true, false]",
+        )
+        .replace(
+            "        - type: 3\n          dimensions: [0.12, 0.04]\n",
+            "        - type: 3\n          dimensions: [0.12, 0.04]\n        - type: 2\n          dimensions: [0.03]\n",
+        )
+        .replace(
+            "        - position: {x: 0.0, y: 0.0, z: 0.06}\n",
+            "        - position: {x: 0.0, y: 0.0, z: 0.06}\n          orientation: {x: 0.0, y: 0.0, z: 0.3826834, w: 0.9238795}\n        - position: {x: 0.0, y: 0.0, z: 0.2}\n",
+        );
+    let a = read_planning_scene(&text, Path::new("a.yaml"), &frames).unwrap();
+    assert!(a.objects.iter().any(|o| o.shape.as_ball().is_some()));
+    assert!(a.objects.iter().any(|o| o.shape.as_trimesh().is_some()));
+    let yaml = a.to_yaml("base_link").unwrap();
+    let b = read_planning_scene(&yaml, Path::new("b.yaml"), &frames).unwrap();
+    assert_eq!(a.name, b.name);
+    assert_eq!(a.object_ids, b.object_ids);
+    assert_eq!(a.joint_state, b.joint_state);
+    assert_eq!(a.allowed, b.allowed);
+    assert!(a.allowed.allowed("tin", "wrist_3_link") && a.allowed.allowed("floor", "anything"));
+    assert_eq!(a.objects.len(), b.objects.len());
+    for (x, y) in a.objects.iter().zip(&b.objects) {
+        assert_eq!(x.name, y.name);
+        assert_eq!(x.shape.shape_type(), y.shape.shape_type());
+        let dp = (x.pose.translation.vector - y.pose.translation.vector).norm();
+        assert!(
+            dp < 1e-12 && x.pose.rotation.angle_to(&y.pose.rotation) < 1e-9,
+            "{}",
+            x.name
+        );
+        let (ax, ay) = (x.shape.compute_local_aabb(), y.shape.compute_local_aabb());
+        assert!((ax.mins - ay.mins).norm() < 1e-12 && (ax.maxs - ay.maxs).norm() < 1e-12);
+    }
+}

@@ -88,6 +88,55 @@ fn the_ur5_links_are_bounded_and_contain_their_cylinders() {
     );
 }
 
+/// The shipped UR10 (`robots/assets/ur10/ur10.urdf`, a URDF arm: every link but the base is
+/// checked): each capsule contains its cylinder's true surface, and every link has one.
+#[test]
+fn the_ur10_links_are_bounded_and_contain_their_cylinders() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/ur10/ur10.urdf");
+    let urdf = urdf_rs::read_file(&path).unwrap();
+    let spec = RobotSpec {
+        model: bomp_robots::RobotKind::urdf(),
+        urdf: Some(path.clone()),
+        ..RobotSpec::default()
+    };
+    let (robot, _) = spec.load(Path::new(".")).unwrap();
+    let fitted = spec
+        .link_capsules(robot.link_names(), Path::new("."))
+        .unwrap();
+    let mut names: Vec<&str> = fitted.iter().map(|f| f.link_name.as_str()).collect();
+    names.dedup();
+    assert_eq!(
+        names,
+        [
+            "shoulder_link",
+            "upper_arm_link",
+            "forearm_link",
+            "wrist_1_link",
+            "wrist_2_link",
+            "wrist_3_link"
+        ]
+    );
+    for f in &fitted {
+        let link = urdf.links.iter().find(|l| l.name == f.link_name).unwrap();
+        let k: usize = f.source.split("collision ").nth(1).unwrap()[..1]
+            .parse()
+            .unwrap();
+        let c = &link.collision[k];
+        let urdf_rs::Geometry::Cylinder { radius, length } = c.geometry else {
+            panic!("the UR10's collision geometry is cylinders")
+        };
+        let pose = Isometry3::from_parts(
+            Translation3::new(c.origin.xyz[0], c.origin.xyz[1], c.origin.xyz[2]),
+            UnitQuaternion::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]),
+        );
+        for p in cylinder_surface(radius, length, &pose) {
+            let d = f.capsule.distance_to_local_point(&p, true);
+            assert!(d <= 1e-9, "{} misses a point by {d}", f.source);
+        }
+        assert!(f.over_reach > 0.0 && f.over_reach < 0.08, "{f:?}");
+    }
+}
+
 #[test]
 fn hand_given_capsules_replace_a_links_fitted_ones() {
     let ur5 = Ur5::new();

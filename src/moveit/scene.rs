@@ -19,12 +19,12 @@ use std::path::Path;
 use bomp_environments::mesh::{Primitive, PrimitiveShape};
 use bomp_environments::SceneObject;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::BompError;
 
 /// `geometry_msgs/Point` or `Vector3`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 pub(crate) struct XyzMsg {
     pub x: f64,
@@ -33,7 +33,7 @@ pub(crate) struct XyzMsg {
 }
 
 /// `geometry_msgs/Quaternion`; a missing orientation is the identity.
-#[derive(Clone, Copy, Debug, Deserialize)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
 #[serde(default)]
 pub(crate) struct QuatMsg {
     pub x: f64,
@@ -54,7 +54,7 @@ impl Default for QuatMsg {
 }
 
 /// `geometry_msgs/Pose`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 pub(crate) struct PoseMsg {
     pub position: XyzMsg,
@@ -62,20 +62,20 @@ pub(crate) struct PoseMsg {
 }
 
 /// `geometry_msgs/Transform`.
-#[derive(Clone, Copy, Debug, Default, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct TransformMsg {
     translation: XyzMsg,
     rotation: QuatMsg,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct HeaderMsg {
     frame_id: String,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct TransformStampedMsg {
     header: HeaderMsg,
@@ -83,7 +83,7 @@ struct TransformStampedMsg {
     transform: TransformMsg,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct SolidPrimitiveMsg {
     #[serde(rename = "type")]
@@ -91,20 +91,20 @@ struct SolidPrimitiveMsg {
     dimensions: Vec<f64>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct TriangleMsg {
     vertex_indices: Vec<u32>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct MeshMsg {
     triangles: Vec<TriangleMsg>,
     vertices: Vec<XyzMsg>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct CollisionObjectMsg {
     header: HeaderMsg,
@@ -118,19 +118,19 @@ struct CollisionObjectMsg {
     operation: u8,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct OctomapMsg {
     data: Vec<serde_norway::Value>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct OctomapWithPoseMsg {
     octomap: OctomapMsg,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct WorldMsg {
     collision_objects: Vec<CollisionObjectMsg>,
@@ -138,7 +138,7 @@ struct WorldMsg {
 }
 
 /// `sensor_msgs/JointState` (names and positions only).
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 pub(crate) struct JointStateMsg {
     pub name: Vec<String>,
@@ -146,20 +146,20 @@ pub(crate) struct JointStateMsg {
 }
 
 /// `moveit_msgs/RobotState` (joint state; attached objects are refused).
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 pub(crate) struct RobotStateMsg {
     pub joint_state: JointStateMsg,
     pub attached_collision_objects: Vec<serde_norway::Value>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct AcmEntryMsg {
     enabled: Vec<bool>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct AcmMsg {
     entry_names: Vec<String>,
@@ -168,7 +168,7 @@ struct AcmMsg {
     default_entry_values: Vec<bool>,
 }
 
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 #[serde(default)]
 struct PlanningSceneMsg {
     name: String,
@@ -623,4 +623,148 @@ pub fn read_joint_state(text: &str, path: &Path) -> Result<Vec<(String, f64)>, B
         ));
     }
     Ok(js.name.into_iter().zip(js.position).collect())
+}
+
+impl MoveItScene {
+    /// The scene as a `PlanningScene` YAML document (what [`read_planning_scene`] reads): one
+    /// collision object per id, each shape a primitive (BOX, SPHERE, CYLINDER) or a mesh with
+    /// its pose in `frame` (the planning frame), the allowed collision matrix and the joint
+    /// state. Reading it back gives the same objects, matrix and joint state.
+    pub fn to_yaml(&self, frame: &str) -> Result<String, BompError> {
+        let mut objects: Vec<CollisionObjectMsg> = Vec::new();
+        for (o, id) in self.objects.iter().zip(&self.object_ids) {
+            let k = match objects.iter().position(|c| c.id == *id) {
+                Some(k) => k,
+                None => {
+                    objects.push(CollisionObjectMsg {
+                        header: HeaderMsg {
+                            frame_id: frame.to_string(),
+                        },
+                        id: id.clone(),
+                        ..CollisionObjectMsg::default()
+                    });
+                    objects.len() - 1
+                }
+            };
+            let c = &mut objects[k];
+            let shape = o.shape.as_ref();
+            if let Some(b) = shape.as_cuboid() {
+                let h = b.half_extents;
+                c.primitives.push(SolidPrimitiveMsg {
+                    kind: 1,
+                    dimensions: vec![2.0 * h.x, 2.0 * h.y, 2.0 * h.z],
+                });
+                c.primitive_poses.push(pose_msg(&o.pose));
+            } else if let Some(b) = shape.as_ball() {
+                c.primitives.push(SolidPrimitiveMsg {
+                    kind: 2,
+                    dimensions: vec![b.radius],
+                });
+                c.primitive_poses.push(pose_msg(&o.pose));
+            } else if let Some(y) = shape.as_cylinder() {
+                // parry's cylinder runs along its y axis, MoveIt's along z (see the reader).
+                let to_z = UnitQuaternion::from_axis_angle(
+                    &nalgebra::Vector3::x_axis(),
+                    -std::f64::consts::FRAC_PI_2,
+                );
+                c.primitives.push(SolidPrimitiveMsg {
+                    kind: 3,
+                    dimensions: vec![2.0 * y.half_height, y.radius],
+                });
+                c.primitive_poses.push(pose_msg(&(o.pose * to_z)));
+            } else if let Some(m) = shape.as_trimesh() {
+                c.meshes.push(MeshMsg {
+                    triangles: m
+                        .indices()
+                        .iter()
+                        .map(|t| TriangleMsg {
+                            vertex_indices: t.to_vec(),
+                        })
+                        .collect(),
+                    vertices: m
+                        .vertices()
+                        .iter()
+                        .map(|v| XyzMsg {
+                            x: v.x,
+                            y: v.y,
+                            z: v.z,
+                        })
+                        .collect(),
+                });
+                c.mesh_poses.push(pose_msg(&o.pose));
+            } else {
+                return Err(BompError::invalid(
+                    format!("object '{}'", o.name),
+                    format!(
+                        "its shape ({:?}) has no MoveIt counterpart",
+                        shape.shape_type()
+                    ),
+                ));
+            }
+        }
+        let mut names: Vec<String> = self
+            .allowed
+            .entries
+            .keys()
+            .flat_map(|(a, b)| [a.clone(), b.clone()])
+            .collect();
+        names.sort();
+        names.dedup();
+        let entry_values = names
+            .iter()
+            .map(|a| AcmEntryMsg {
+                enabled: names
+                    .iter()
+                    .map(|b| {
+                        self.allowed
+                            .entries
+                            .get(&(a.clone(), b.clone()))
+                            .copied()
+                            .unwrap_or(false)
+                    })
+                    .collect(),
+            })
+            .collect();
+        let mut defaults: Vec<(&String, &bool)> = self.allowed.defaults.iter().collect();
+        defaults.sort();
+        let msg = PlanningSceneMsg {
+            name: self.name.clone(),
+            robot_state: RobotStateMsg {
+                joint_state: JointStateMsg {
+                    name: self.joint_state.iter().map(|(n, _)| n.clone()).collect(),
+                    position: self.joint_state.iter().map(|(_, v)| *v).collect(),
+                },
+                attached_collision_objects: Vec::new(),
+            },
+            fixed_frame_transforms: Vec::new(),
+            allowed_collision_matrix: AcmMsg {
+                entry_names: names,
+                entry_values,
+                default_entry_names: defaults.iter().map(|(n, _)| (*n).clone()).collect(),
+                default_entry_values: defaults.iter().map(|(_, v)| **v).collect(),
+            },
+            world: WorldMsg {
+                collision_objects: objects,
+                octomap: OctomapWithPoseMsg::default(),
+            },
+        };
+        serde_norway::to_string(&msg).map_err(|e| BompError::invalid("scene", e.to_string()))
+    }
+}
+
+fn pose_msg(p: &Isometry3<f64>) -> PoseMsg {
+    let (t, q) = (p.translation.vector, p.rotation.coords);
+    PoseMsg {
+        position: XyzMsg {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
+        orientation: QuatMsg {
+            x: q.x,
+            y: q.y,
+            z: q.z,
+            w: q.w,
+        },
+    }
 }
