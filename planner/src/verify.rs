@@ -71,6 +71,26 @@ impl Default for VerifySettings {
     }
 }
 
+impl Check {
+    /// A check without per-link values.
+    pub fn new(
+        name: &'static str,
+        value: f64,
+        bound: f64,
+        passed: bool,
+        detail: impl Into<String>,
+    ) -> Check {
+        Check {
+            name,
+            passed,
+            value,
+            bound,
+            detail: detail.into(),
+            per_link: Vec::new(),
+        }
+    }
+}
+
 fn check(
     name: &'static str,
     value: f64,
@@ -78,14 +98,7 @@ fn check(
     passed: bool,
     detail: impl Into<String>,
 ) -> Check {
-    Check {
-        name,
-        passed,
-        value,
-        bound,
-        detail: detail.into(),
-        per_link: Vec::new(),
-    }
+    Check::new(name, value, bound, passed, detail)
 }
 
 /// Verifies `file` against `scene` in the workcell `cell` (carving from the box poses).

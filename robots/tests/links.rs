@@ -33,6 +33,37 @@ fn cylinder_surface(r: f64, l: f64, pose: &Isometry3<f64>) -> Vec<Point3<f64>> {
     v
 }
 
+/// Each fitted capsule contains the true surface of the URDF cylinder it was fitted to, and
+/// reports an over-reach in (0, `max_reach`) m.
+fn assert_contain_their_cylinders(
+    urdf: &urdf_rs::Robot,
+    fitted: &[bomp_robots::FittedCapsule],
+    max_reach: f64,
+) {
+    for f in fitted {
+        assert!(f.over_reach > 0.0 && f.over_reach < max_reach, "{f:?}");
+        let link = urdf.links.iter().find(|l| l.name == f.link_name).unwrap();
+        let k: usize = f.source.split("collision ").nth(1).unwrap()[..1]
+            .parse()
+            .unwrap();
+        let c = &link.collision[k];
+        let urdf_rs::Geometry::Cylinder { radius, length } = c.geometry else {
+            panic!(
+                "{}: the shipped URDFs' collision geometry is cylinders",
+                f.source
+            )
+        };
+        let pose = Isometry3::from_parts(
+            Translation3::new(c.origin.xyz[0], c.origin.xyz[1], c.origin.xyz[2]),
+            UnitQuaternion::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]),
+        );
+        for p in cylinder_surface(radius, length, &pose) {
+            let d = f.capsule.distance_to_local_point(&p, true);
+            assert!(d <= 1e-9, "{} misses a point by {d}", f.source);
+        }
+    }
+}
+
 #[test]
 fn the_ur5_links_are_bounded_and_contain_their_cylinders() {
     let ur5 = Ur5::new();
@@ -45,26 +76,8 @@ fn the_ur5_links_are_bounded_and_contain_their_cylinders() {
         assert!(names.contains(&l), "{l} missing from {names:?}");
     }
     assert!(!names.contains(&"upper_arm_link") && !names.contains(&"base_link"));
-    for f in &fitted {
-        // Over-reach is reported and stays below the housing radius.
-        assert!(f.over_reach > 0.0 && f.over_reach < 0.06, "{f:?}");
-        let link = urdf.links.iter().find(|l| l.name == f.link_name).unwrap();
-        let k: usize = f.source.split("collision ").nth(1).unwrap()[..1]
-            .parse()
-            .unwrap();
-        let c = &link.collision[k];
-        let urdf_rs::Geometry::Cylinder { radius, length } = c.geometry else {
-            panic!("the UR5's collision geometry is cylinders")
-        };
-        let pose = Isometry3::from_parts(
-            Translation3::new(c.origin.xyz[0], c.origin.xyz[1], c.origin.xyz[2]),
-            UnitQuaternion::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]),
-        );
-        for p in cylinder_surface(radius, length, &pose) {
-            let d = f.capsule.distance_to_local_point(&p, true);
-            assert!(d <= 1e-9, "{} misses a point by {d}", f.source);
-        }
-    }
+    // Over-reach is reported and stays below the housing radius.
+    assert_contain_their_cylinders(&urdf, &fitted, 0.06);
     // An empty list turns link collisions off; an unknown link is an error naming it.
     let off = RobotSpec {
         collision_links: Some(Vec::new()),
@@ -116,25 +129,7 @@ fn the_ur10_links_are_bounded_and_contain_their_cylinders() {
             "wrist_3_link"
         ]
     );
-    for f in &fitted {
-        let link = urdf.links.iter().find(|l| l.name == f.link_name).unwrap();
-        let k: usize = f.source.split("collision ").nth(1).unwrap()[..1]
-            .parse()
-            .unwrap();
-        let c = &link.collision[k];
-        let urdf_rs::Geometry::Cylinder { radius, length } = c.geometry else {
-            panic!("the UR10's collision geometry is cylinders")
-        };
-        let pose = Isometry3::from_parts(
-            Translation3::new(c.origin.xyz[0], c.origin.xyz[1], c.origin.xyz[2]),
-            UnitQuaternion::from_euler_angles(c.origin.rpy[0], c.origin.rpy[1], c.origin.rpy[2]),
-        );
-        for p in cylinder_surface(radius, length, &pose) {
-            let d = f.capsule.distance_to_local_point(&p, true);
-            assert!(d <= 1e-9, "{} misses a point by {d}", f.source);
-        }
-        assert!(f.over_reach > 0.0 && f.over_reach < 0.08, "{f:?}");
-    }
+    assert_contain_their_cylinders(&urdf, &fitted, 0.08);
 }
 
 #[test]

@@ -540,12 +540,5 @@ fn check(
     passed: bool,
     detail: impl Into<String>,
 ) -> Check {
-    Check {
-        name,
-        passed,
-        value,
-        bound,
-        detail: detail.into(),
-        per_link: Vec::new(),
-    }
+    Check::new(name, value, bound, passed, detail)
 }

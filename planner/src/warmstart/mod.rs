@@ -334,6 +334,15 @@ pub struct PathWarmStart {
     pub straight_t_step: f64,
 }
 
+/// Euclidean distance in joint space, rad.
+fn euclid(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 impl PathWarmStart {
     /// The path with the default duration rule.
     pub fn new(name: impl Into<String>, path: Vec<Vec<f64>>) -> Self {
@@ -348,17 +357,7 @@ impl PathWarmStart {
     /// The `horizon + 1` knots, equally spaced along the path (row-major, `n` per knot).
     pub fn knots(&self, horizon: usize) -> Vec<f64> {
         let n = self.path.first().map_or(0, Vec::len);
-        let seg: Vec<f64> = self
-            .path
-            .windows(2)
-            .map(|w| {
-                w[0].iter()
-                    .zip(&w[1])
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .collect();
+        let seg: Vec<f64> = self.path.windows(2).map(|w| euclid(&w[0], &w[1])).collect();
         let total: f64 = seg.iter().sum();
         let mut out = Vec::with_capacity((horizon + 1) * n);
         let (mut k, mut before) = (0usize, 0.0);
@@ -411,24 +410,8 @@ impl WarmStarter for PathWarmStart {
         if !close(&self.path[0], r.start) || !close(&self.path[self.path.len() - 1], r.goal) {
             return Err(bad("must begin at the start and end at the goal".into()));
         }
-        let length: f64 = self
-            .path
-            .windows(2)
-            .map(|w| {
-                w[0].iter()
-                    .zip(&w[1])
-                    .map(|(a, b)| (a - b).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .sum();
-        let straight = r
-            .start
-            .iter()
-            .zip(r.goal)
-            .map(|(a, b)| (a - b).powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let length: f64 = self.path.windows(2).map(|w| euclid(&w[0], &w[1])).sum();
+        let straight = euclid(r.start, r.goal);
         let t_step = match self.t_step {
             Some(t) if t.is_finite() && t > 0.0 => t,
             Some(t) => return Err(bad(format!("t_step {t} s; give a positive duration"))),
