@@ -384,6 +384,18 @@ fn the_cli_plans_and_verifies_the_shelf_problem() {
         .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bin picks"));
+    // A bin workcell would be ignored: refused instead.
+    let out = args("plan")
+        .arg("--workcell")
+        .arg(root().join("robots/assets/ur5/workcell.toml"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--acceleration"));
+    // Conflicting inputs are refused by the argument parser.
+    let out = args("plan").args(["--scene", "x.json"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
 }
 
 fn ur10_files() -> MoveItFiles {

@@ -60,6 +60,16 @@ impl MoveItArgs {
         else {
             return Ok(None);
         };
+        if let Some(w) = &workcell.workcell {
+            // Not silently ignored: nothing of a bin workcell applies to a MoveIt problem.
+            return Err(BompError::invalid(
+                "--workcell",
+                format!(
+                    "{} is not read with --urdf: the robot comes from the URDF, its acceleration and jerk limits from --acceleration and --jerk",
+                    w.display()
+                ),
+            ));
+        }
         let files = MoveItFiles {
             urdf: urdf.clone(),
             srdf: self.srdf.clone(),
