@@ -91,16 +91,6 @@ impl Check {
     }
 }
 
-fn check(
-    name: &'static str,
-    value: f64,
-    bound: f64,
-    passed: bool,
-    detail: impl Into<String>,
-) -> Check {
-    Check::new(name, value, bound, passed, detail)
-}
-
 /// Verifies `file` against `scene` in the workcell `cell` (carving from the box poses).
 pub fn verify(
     scene: &Scene,
@@ -150,7 +140,7 @@ pub fn verify_with_images(
                 .zip(&g)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            checks.push(check(
+            checks.push(Check::new(
                 "goal",
                 err,
                 settings.endpoint_tolerance,
@@ -158,7 +148,7 @@ pub fn verify_with_images(
                 "largest |q(T) − goal| (rad)",
             ));
         }
-        _ => checks.push(check(
+        _ => checks.push(Check::new(
             "goal",
             f64::NAN,
             settings.endpoint_tolerance,
@@ -213,7 +203,7 @@ pub fn trajectory_checks(
     let mut checks = Vec::new();
     // 1. Dynamics: knots equal the exact integral of the jerks.
     let res = traj.dynamics_residual();
-    checks.push(check(
+    checks.push(Check::new(
         "dynamics",
         res,
         settings.dynamics_tolerance,
@@ -223,28 +213,28 @@ pub fn trajectory_checks(
     // 2. Limits in continuous time, against the workcell's limits (the file's may be looser).
     let u = traj.limit_usage(limits);
     let tol = settings.limit_tolerance;
-    checks.push(check(
+    checks.push(Check::new(
         "position",
         u.position_excess,
         tol,
         u.position_excess <= tol,
         "largest excursion beyond the position limits (rad)",
     ));
-    checks.push(check(
+    checks.push(Check::new(
         "velocity",
         u.velocity,
         1.0 + tol,
         u.velocity <= 1.0 + tol,
         "peak |v| / v_max in continuous time",
     ));
-    checks.push(check(
+    checks.push(Check::new(
         "acceleration",
         u.acceleration,
         1.0 + tol,
         u.acceleration <= 1.0 + tol,
         "peak |a| / a_max in continuous time",
     ));
-    checks.push(check(
+    checks.push(Check::new(
         "jerk",
         u.jerk,
         1.0 + tol,
@@ -261,7 +251,7 @@ pub fn trajectory_checks(
         .chain(traj.a_at(h))
         .map(|x| x.abs())
         .fold(0.0, f64::max);
-    checks.push(check(
+    checks.push(Check::new(
         "endpoints at rest",
         rest,
         settings.endpoint_tolerance,
@@ -512,12 +502,12 @@ pub fn collision_checks(
     };
     let (worst_model, worst_exact) = (worst_model.min(1.0), worst_exact.min(1.0));
     Ok(vec![
-        check("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (inflated by {} m, accepted down to −{} m) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})", input.inflation, input.inflation)),
-        check("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
-        check("self-collision", own_min.min(1.0), 0.0, own_min >= -dt, format!("smallest distance (m) between the robot's capsules on the {} link pair(s) checked for self-collision (adjacent, SRDF-disabled and never- or always-touching pairs are not); worst {} at t = {t_own:.3} s", own_pairs.len(), if pair_own.is_empty() { "none".to_string() } else { pair_own })),
+        Check::new("capsule model", worst_model, 0.0, worst_model >= 0.0, format!("smallest margin (m) of {model_name} (inflated by {} m, accepted down to −{} m) in the carved capsule height map, pairs in contact at t = 0 may only separate; worst {pair_model} at t = {t_model:.3} s ({sampling})", input.inflation, input.inflation)),
+        Check::new("exact geometry", worst_exact, 0.0, worst_exact >= 0.0, exact_detail),
+        Check::new("self-collision", own_min.min(1.0), 0.0, own_min >= -dt, format!("smallest distance (m) between the robot's capsules on the {} link pair(s) checked for self-collision (adjacent, SRDF-disabled and never- or always-touching pairs are not); worst {} at t = {t_own:.3} s", own_pairs.len(), if pair_own.is_empty() { "none".to_string() } else { pair_own })),
         Check {
             per_link,
-            ..check("links", link_min.min(0.01), -0.001, link_min >= -0.001, format!("smallest exact signed distance (m) of the arm's {} link capsule(s) ({}) to the boxes, the walls, the rim and the floor, capped at 0.01", cell.link_capsules.len(), link_list(cell)))
+            ..Check::new("links", link_min.min(0.01), -0.001, link_min >= -0.001, format!("smallest exact signed distance (m) of the arm's {} link capsule(s) ({}) to the boxes, the walls, the rim and the floor, capped at 0.01", cell.link_capsules.len(), link_list(cell)))
         },
     ])
 }
@@ -581,21 +571,21 @@ pub fn verify_timed(
     }
     let tol = settings.limit_tolerance;
     let mut checks = vec![
-        check(
+        Check::new(
             "position",
             pos,
             tol,
             pos <= tol,
             "largest excursion beyond the position limits at the samples (rad)",
         ),
-        check(
+        Check::new(
             "velocity",
             vel,
             1.0 + tol,
             vel <= 1.0 + tol,
             "peak |v| / v_max at the samples",
         ),
-        check(
+        Check::new(
             "acceleration",
             acc,
             1.0 + tol,
@@ -612,7 +602,7 @@ pub fn verify_timed(
             .chain(&s1.v)
             .map(|x| x.abs())
             .fold(0.0, f64::max);
-    checks.push(check(
+    checks.push(Check::new(
         "endpoints at rest",
         rest,
         1e-6,
@@ -624,7 +614,7 @@ pub fn verify_timed(
             .zip(goal)
             .map(|(x, g)| (x - g).abs())
             .fold(0.0, f64::max);
-    checks.push(check(
+    checks.push(Check::new(
         "goal",
         err,
         settings.endpoint_tolerance,

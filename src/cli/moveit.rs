@@ -13,7 +13,7 @@ use crate::moveit::{
 use crate::pipeline::BackendKind;
 use crate::trajectory_file::{trajectory_json, TrajectoryFile, TrajectoryFileInput};
 use crate::verify::VerifySettings;
-use crate::{BompError, PlanStatus, PlannerSettings, SearchMode};
+use crate::{BompError, PlanStatus, PlannerSettings};
 use bomp_robots::Robot;
 use bomp_solvers::QpBackend;
 
@@ -195,10 +195,7 @@ pub(super) fn run_plan(
         }
     };
     let mut settings = PlannerSettings {
-        mode: match choice.mode {
-            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
-            ModeArg::Optimal => SearchMode::Optimal,
-        },
+        mode: choice.mode.into(),
         ..crate::moveit::moveit_planner_settings()
     };
     if let Some(t) = p.request.allowed_planning_time {
@@ -491,10 +488,7 @@ fn run_bench(
         .clone()
         .unwrap_or_else(|| PathBuf::from(&manifest.urdf));
     let settings = PlannerSettings {
-        mode: match b.mode {
-            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
-            ModeArg::Optimal => SearchMode::Optimal,
-        },
+        mode: b.mode.into(),
         ..if b.bin_settings {
             PlannerSettings::default()
         } else {

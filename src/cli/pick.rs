@@ -13,7 +13,7 @@ use crate::picking::{
 };
 use crate::pipeline::{PlanOptions, ScenePlanner};
 use crate::plot::{plot_cycle_sheet, plot_picks_over_time, CycleTile};
-use crate::{BompError, SearchMode};
+use crate::BompError;
 
 /// Arguments of `bomp pick`.
 #[derive(Debug, clap::Args)]
@@ -133,10 +133,7 @@ pub(super) fn run(
     let planner = ScenePlanner::new(
         cell.clone(),
         PlanOptions {
-            mode: match args.mode {
-                ModeArg::FirstFeasible => SearchMode::FirstFeasible,
-                ModeArg::Optimal => SearchMode::Optimal,
-            },
+            mode: args.mode.into(),
             box_model: args.box_model.into(),
             warm_start: args.warm_start.into(),
             model: args.model.clone(),

@@ -138,6 +138,15 @@ pub enum ModeArg {
     Optimal,
 }
 
+impl From<ModeArg> for SearchMode {
+    fn from(m: ModeArg) -> Self {
+        match m {
+            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
+            ModeArg::Optimal => SearchMode::Optimal,
+        }
+    }
+}
+
 /// `--jacobians`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum JacobianArg {
@@ -177,10 +186,7 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
     let box_model = BoxModel::from(args.box_model);
     let options = PlanOptions {
         backend: args.backend.into(),
-        mode: match args.mode {
-            ModeArg::FirstFeasible => SearchMode::FirstFeasible,
-            ModeArg::Optimal => SearchMode::Optimal,
-        },
+        mode: args.mode.into(),
         jacobians: match args.jacobians {
             JacobianArg::Analytic => JacobianMode::Analytic,
             JacobianArg::FiniteDifference => JacobianMode::FiniteDifference,

@@ -127,6 +127,14 @@ struct Layout {
     goal: Region,
 }
 
+/// The frame `distance` m in front of the base along azimuth `yaw` (rad), turned by `yaw`.
+fn placed(distance: f64, yaw: f64) -> Isometry3<f64> {
+    Isometry3::new(
+        Vector3::new(distance * yaw.cos(), distance * yaw.sin(), 0.0),
+        Vector3::z() * yaw,
+    )
+}
+
 fn u(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * rng.next_f64()
 }
@@ -183,10 +191,7 @@ fn shelf(rng: &mut SplitMix64, reach: f64) -> Layout {
     let s = reach / 0.95;
     let yaw = u(rng, -0.5, 0.5);
     let front = u(rng, 0.4, 0.55) * reach;
-    let frame = Isometry3::new(
-        Vector3::new(front * yaw.cos(), front * yaw.sin(), 0.0),
-        Vector3::z() * yaw,
-    );
+    let frame = placed(front, yaw);
     let (depth, width, t) = (0.35 * s, 1.2 * s, 0.02);
     let compartments = if rng.next_f64() < 0.5 { 2 } else { 3 };
     let mut z = u(rng, -0.35, -0.2) * s;
@@ -247,10 +252,7 @@ fn table(rng: &mut SplitMix64, reach: f64) -> Layout {
     let s = reach / 0.95;
     let yaw = u(rng, -0.4, 0.4);
     let centre = 0.55 * reach;
-    let frame = Isometry3::new(
-        Vector3::new(centre * yaw.cos(), centre * yaw.sin(), 0.0),
-        Vector3::z() * yaw,
-    );
+    let frame = placed(centre, yaw);
     let top = u(rng, -0.25, -0.08) * s;
     let (lx, ly) = (0.7 * s, 1.2 * s);
     let mut objects = common(s);
@@ -296,10 +298,7 @@ fn cage(rng: &mut SplitMix64, reach: f64) -> Layout {
     let s = reach / 0.95;
     let yaw = u(rng, -0.4, 0.4);
     let centre = 0.5 * reach;
-    let frame = Isometry3::new(
-        Vector3::new(centre * yaw.cos(), centre * yaw.sin(), 0.0),
-        Vector3::z() * yaw,
-    );
+    let frame = placed(centre, yaw);
     let (half, floor, height) = (0.45 * s, -0.3 * s, 1.1 * s);
     let mut objects = common(s);
     let place = |x: f64, y: f64, z: f64| {

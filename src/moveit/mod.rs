@@ -417,7 +417,7 @@ impl MoveItProblem {
                 .fold(0.0, f64::max)
         };
         let e = dev(traj.q_at(0), &self.request.start);
-        checks.push(check(
+        checks.push(Check::new(
             "start",
             e,
             tol,
@@ -425,7 +425,7 @@ impl MoveItProblem {
             "largest |q(0) − start| (rad)",
         ));
         let e = dev(traj.q_at(h), &self.request.goal);
-        checks.push(check(
+        checks.push(Check::new(
             "goal",
             e,
             tol,
@@ -503,7 +503,7 @@ impl MoveItProblem {
         let dt = settings.distance_tolerance;
         checks.push(Check {
             per_link,
-            ..check(
+            ..Check::new(
                 "links",
                 worst.min(REPORT_CAP),
                 -0.001,
@@ -515,7 +515,7 @@ impl MoveItProblem {
                 ),
             )
         });
-        checks.push(check(
+        checks.push(Check::new(
             "self-collision",
             own_min.min(1.0),
             0.0,
@@ -532,13 +532,3 @@ impl MoveItProblem {
 
 /// Distances beyond this are not reported exactly by [`MoveItProblem::verify`], m.
 const REPORT_CAP: f64 = 0.05;
-
-fn check(
-    name: &'static str,
-    value: f64,
-    bound: f64,
-    passed: bool,
-    detail: impl Into<String>,
-) -> Check {
-    Check::new(name, value, bound, passed, detail)
-}
