@@ -59,6 +59,7 @@ use crate::geometry::{
     closest_points_segment_segment, fallback_normal, move_up_distance, VerticalQuery,
 };
 use crate::heightmap::{center_span, HeightMap, DEFAULT_WALL_PADDING_CELLS};
+use crate::range_max::LineRangeMax;
 use crate::scene::Bin;
 use crate::shape::{BoxColumnQuery, Contact, OrientedBox, QueryShape, MIN_MOVE_UP_NORMAL_Z};
 
@@ -179,6 +180,8 @@ struct Sweep {
     tops: Vec<f64>,
     /// Highest top of each line.
     line_max: Vec<f64>,
+    /// Highest top of any window of a line.
+    range_max: LineRangeMax,
     u0: f64,
     inv_du: f64,
     v0: f64,
@@ -226,6 +229,7 @@ impl Sweep {
             n_cells,
             line_c,
             cell_c,
+            range_max: LineRangeMax::new(&tops, n_lines, n_cells),
             tops,
             line_max: Vec::new(),
             u0,
@@ -268,6 +272,8 @@ impl Sweep {
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
+        self.range_max
+            .set_line(line, &self.tops[start..start + self.n_cells]);
     }
 
     /// The row-major index `r * cols + c` of `(line, cell)`.
@@ -784,6 +790,11 @@ impl CapsuleHeightMapEnv {
         let zmin = a.z.min(b.z);
         let vertical = VerticalQuery::new(&a, &b);
         for r in r0..=r1 {
+            // No column of this row's window reaches the query (the per-cell test below, on the
+            // window's highest top).
+            if self.by_rows.range_max.max(r, c0, c1) + reach < zmin {
+                continue;
+            }
             for c in c0..=c1 {
                 let top = self.top(r, c);
                 // Removed columns are -inf; columns whose cap cannot reach the query's bottom.
@@ -838,6 +849,10 @@ impl CapsuleHeightMapEnv {
         };
         let z_bottom = self.z0;
         for r in r0..=r1 {
+            // As in `capsule_contacts`: the per-cell height test on the window's highest top.
+            if self.by_rows.range_max.max(r, c0, c1) + reach < q.z_min {
+                continue;
+            }
             for c in c0..=c1 {
                 let top = self.top(r, c);
                 // Removed columns are -inf (tested apart: with an infinite reach, -inf + inf is

@@ -88,6 +88,7 @@ pub mod geometry;
 pub mod heightmap;
 pub mod mesh;
 pub mod perception;
+mod range_max;
 pub mod scene;
 pub mod shape;
 #[cfg(feature = "sim")]

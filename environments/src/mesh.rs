@@ -298,20 +298,8 @@ impl MeshSceneEnv {
 
 /// World AABB of a query shape including its radius.
 fn query_aabb(shape: &QueryShape) -> Aabb {
-    match shape {
-        QueryShape::Capsule(c) => {
-            let (a, b, r) = (c.segment.a, c.segment.b, c.radius);
-            Aabb::new(
-                Point3::new(a.x.min(b.x) - r, a.y.min(b.y) - r, a.z.min(b.z) - r),
-                Point3::new(a.x.max(b.x) + r, a.y.max(b.y) + r, a.z.max(b.z) + r),
-            )
-        }
-        QueryShape::Cuboid(b) => {
-            let hw = b.world_half_widths().add_scalar(b.radius);
-            let c = Point3::from(b.pose.translation.vector);
-            Aabb::new(c - hw, c + hw)
-        }
-    }
+    let (lo, hi) = shape.bounds();
+    Aabb::new(lo, hi)
 }
 
 impl CollisionEnv for MeshSceneEnv {

@@ -39,6 +39,11 @@ pub const MIN_MOVE_UP_NORMAL_Z: f64 = 0.1;
 /// ([`Contact::core_overlap`]): a grazing contact's plain distance is not a stable measure.
 pub const GRAZING: f64 = 1e-6;
 
+/// How far (m) [`BoxColumnQuery::column`]'s cheap lower bound must clear `max_distance` before
+/// it answers "no contact" without the exact kernel: far above the bound's rounding error
+/// (~1e-15 m), so the cull never drops a column the kernel would report.
+const GAP_BOUND_SLACK: f64 = 1e-9;
+
 /// An oriented cuboid, optionally rounded: the set of points within `radius` of the box
 /// `pose · [−h, h]` (`h = half_extents`). World frame, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -124,6 +129,24 @@ impl QueryShape {
         match self {
             QueryShape::Capsule(c) => crate::env::capsule_is_finite(c) && c.radius >= 0.0,
             QueryShape::Cuboid(b) => b.is_valid(),
+        }
+    }
+
+    /// The world axis-aligned bounding box `(min, max)` of the shape, its radius included.
+    pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        match self {
+            QueryShape::Capsule(c) => {
+                let (a, b, r) = (c.segment.a, c.segment.b, c.radius);
+                (
+                    Point3::new(a.x.min(b.x) - r, a.y.min(b.y) - r, a.z.min(b.z) - r),
+                    Point3::new(a.x.max(b.x) + r, a.y.max(b.y) + r, a.z.max(b.z) + r),
+                )
+            }
+            QueryShape::Cuboid(b) => {
+                let hw = b.world_half_widths().add_scalar(b.radius);
+                let c = Point3::from(b.pose.translation.vector);
+                (c - hw, c + hw)
+            }
         }
     }
 }
@@ -511,6 +534,25 @@ impl BoxColumnQuery {
         gap
     }
 
+    /// A lower bound of the distance from the core box to the axis segment `p0 + u·z`,
+    /// `z ∈ [z0, z1]` (box frame), m: the cheap test [`Self::column`] runs before its exact
+    /// kernel. Per box axis `k` the segment's coordinates span `[lo_k, hi_k]`, at least
+    /// `gap_k = max(0, lo_k − h_k, −h_k − hi_k)` outside the box's slab; the squared distance
+    /// `min_z Σ_k gap_k(z)²` is at least `Σ_k min_z gap_k(z)²`. It catches the columns diagonally
+    /// below and beside a box that the footprint and height tests each let through.
+    #[inline]
+    fn axis_gap_bound(&self, p0: &Vector3<f64>, z0: f64, z1: f64) -> f64 {
+        let mut sum = 0.0;
+        for k in 0..3 {
+            let (s0, s1) = (p0[k] + self.u[k] * z0, p0[k] + self.u[k] * z1);
+            let gap = (s0.min(s1) - self.h[k])
+                .max(-self.h[k] - s0.max(s1))
+                .max(0.0);
+            sum += gap * gap;
+        }
+        sum.sqrt()
+    }
+
     /// Box-frame origin of the vertical line through `(cx, cy)`.
     #[inline]
     fn line_origin(&self, cx: f64, cy: f64) -> Vector3<f64> {
@@ -552,6 +594,9 @@ impl BoxColumnQuery {
         }
         let big_r = rc + self.radius;
         let p0 = self.line_origin(cx, cy);
+        if self.axis_gap_bound(&p0, z_bottom, z_top) - big_r >= max_distance + GAP_BOUND_SLACK {
+            return None;
+        }
         let mut bp = [0.0; 6];
         let n = self.breakpoints(&p0, &mut bp);
         let z_star = self.argmin(&p0, &bp, n);
@@ -747,5 +792,63 @@ mod tests {
         let q = BoxColumnQuery::new(&b);
         assert!((q.footprint_gap(0.3, 0.0) - 0.2).abs() < 1e-12);
         assert!(q.footprint_gap(0.0, 0.0) < 0.0);
+    }
+
+    #[test]
+    fn the_axis_gap_bound_never_exceeds_the_kernel_distance() {
+        // Random boxes and column segments (seeded LCG): the cheap bound is at most the exact
+        // distance from the core box to the axis segment, it is tight for some (a column straight
+        // below a flat box), and culling with it changes no answer of `column` (every
+        // `max_distance` just above and below the exact plain distance).
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut tight, mut culled) = (0, 0);
+        for k in 0..4000 {
+            let rot = if k % 3 == 0 {
+                UnitQuaternion::identity()
+            } else {
+                UnitQuaternion::from_euler_angles(
+                    3.0 * (rnd() - 0.5),
+                    3.0 * (rnd() - 0.5),
+                    6.0 * rnd(),
+                )
+            };
+            let h = [0.12 * rnd(), 0.08 * rnd(), 0.05 * rnd()];
+            let b = bx(
+                rot,
+                [0.3 * (rnd() - 0.5), 0.3 * (rnd() - 0.5), rnd()],
+                h,
+                0.0,
+            );
+            let q = BoxColumnQuery::new(&b);
+            let (x, y) = (0.6 * (rnd() - 0.5), 0.6 * (rnd() - 0.5));
+            let (z0, z1) = (-1.0, 1.2 * rnd() - 0.1);
+            let p0 = q.line_origin(x, y);
+            let mut bp = [0.0; 6];
+            let n = q.breakpoints(&p0, &mut bp);
+            let z = q.argmin(&p0, &bp, n).clamp(z0, z1);
+            let exact = g_at(&p0, &q.u, &q.h, z).sqrt();
+            let bound = q.axis_gap_bound(&p0, z0, z1);
+            assert!(
+                bound <= exact + 1e-12,
+                "{k}: bound {bound} > distance {exact}"
+            );
+            if exact > 0.0 && (bound - exact).abs() < 1e-12 {
+                tight += 1;
+            }
+            let rc = 0.016;
+            for md in [exact - rc - 1e-7, exact - rc + 1e-7, exact - rc + 0.01] {
+                let hit = q.column(x, y, z0, z1, rc, md);
+                assert_eq!(hit.is_some(), exact - rc < md, "{k}: {md}");
+                culled += usize::from(bound - rc >= md + GAP_BOUND_SLACK);
+            }
+        }
+        assert!(tight > 100, "{tight}");
+        assert!(culled > 1000, "{culled}");
     }
 }
