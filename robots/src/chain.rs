@@ -342,6 +342,39 @@ impl SerialChain {
     }
 }
 
+/// The point Jacobians of `points` (world) through `segments` at `q`, one walk for all; `out[k]`
+/// for `points[k]` (each `dof` long, checked by the caller).
+fn jacobians_unchecked<O: AsMut<[Vector3<f64>]>>(
+    segments: &[Segment],
+    q: &[f64],
+    points: &[Point3<f64>],
+    out: &mut [O],
+) {
+    for o in out.iter_mut() {
+        o.as_mut().iter_mut().for_each(|c| *c = Vector3::zeros());
+    }
+    let mut pose = Isometry3::identity();
+    for seg in segments {
+        let frame = pose * seg.origin;
+        match seg.motion {
+            Motion::Fixed => {}
+            Motion::Revolute(axis) => {
+                let w = frame.rotation * axis.into_inner();
+                for (p, o) in points.iter().zip(out.iter_mut()) {
+                    o.as_mut()[seg.q_index] = w.cross(&(p.coords - frame.translation.vector));
+                }
+            }
+            Motion::Prismatic(axis) => {
+                let d = frame.rotation * axis.into_inner();
+                for o in out.iter_mut() {
+                    o.as_mut()[seg.q_index] = d;
+                }
+            }
+        }
+        pose *= seg.motion_pose(q);
+    }
+}
+
 impl Robot for SerialChain {
     fn name(&self) -> &str {
         &self.name
@@ -395,20 +428,38 @@ impl Robot for SerialChain {
                 got: out.len(),
             });
         }
-        out.iter_mut().for_each(|c| *c = Vector3::zeros());
-        let mut pose = Isometry3::identity();
-        for seg in &self.segments[..link] {
-            let frame = pose * seg.origin;
-            match seg.motion {
-                Motion::Fixed => {}
-                Motion::Revolute(axis) => {
-                    let w = frame.rotation * axis.into_inner();
-                    out[seg.q_index] = w.cross(&(point_world.coords - frame.translation.vector));
-                }
-                Motion::Prismatic(axis) => out[seg.q_index] = frame.rotation * axis.into_inner(),
-            }
-            pose *= seg.motion_pose(q);
+        jacobians_unchecked(
+            &self.segments[..link],
+            q,
+            std::slice::from_ref(point_world),
+            &mut [out],
+        );
+        Ok(())
+    }
+    fn point_jacobians(
+        &self,
+        q: &[f64],
+        link: usize,
+        points_world: &[Point3<f64>],
+        out: &mut [Vec<Vector3<f64>>],
+    ) -> Result<(), RobotError> {
+        check_q(q, self.dof())?;
+        self.check_link(link)?;
+        if out.len() != points_world.len() {
+            return Err(RobotError::WrongLength {
+                what: "jacobians output",
+                expected: points_world.len(),
+                got: out.len(),
+            });
         }
+        if let Some(o) = out.iter().find(|o| o.len() != self.dof()) {
+            return Err(RobotError::WrongLength {
+                what: "jacobian output",
+                expected: self.dof(),
+                got: o.len(),
+            });
+        }
+        jacobians_unchecked(&self.segments[..link], q, points_world, out);
         Ok(())
     }
 }

@@ -457,6 +457,15 @@ impl Robot for LoadedRobot {
     ) -> Result<(), RobotError> {
         self.arm().point_jacobian(q, link, p, out)
     }
+    fn point_jacobians(
+        &self,
+        q: &[f64],
+        link: usize,
+        points_world: &[Point3<f64>],
+        out: &mut [Vec<Vector3<f64>>],
+    ) -> Result<(), RobotError> {
+        self.arm().point_jacobians(q, link, points_world, out)
+    }
 }
 
 impl InverseKinematics for LoadedRobot {

@@ -191,4 +191,13 @@ impl Robot for DlsIk {
     ) -> Result<(), RobotError> {
         self.chain.point_jacobian(q, link, p, out)
     }
+    fn point_jacobians(
+        &self,
+        q: &[f64],
+        link: usize,
+        points_world: &[Point3<f64>],
+        out: &mut [Vec<Vector3<f64>>],
+    ) -> Result<(), RobotError> {
+        self.chain.point_jacobians(q, link, points_world, out)
+    }
 }

@@ -47,6 +47,30 @@ pub trait Robot: Send + Sync {
         point_world: &Point3<f64>,
         out: &mut [Vector3<f64>],
     ) -> Result<(), RobotError>;
+
+    /// [`Robot::point_jacobian`] of several points of one link at once: `out[k]` receives the
+    /// Jacobian of `points_world[k]` (the same values, bit for bit). The default calls
+    /// `point_jacobian` per point; a serial chain walks its joints once for all of them (the
+    /// planner asks for three points of a link per collision sample).
+    fn point_jacobians(
+        &self,
+        q: &[f64],
+        link: usize,
+        points_world: &[Point3<f64>],
+        out: &mut [Vec<Vector3<f64>>],
+    ) -> Result<(), RobotError> {
+        if out.len() != points_world.len() {
+            return Err(RobotError::WrongLength {
+                what: "jacobians output",
+                expected: points_world.len(),
+                got: out.len(),
+            });
+        }
+        for (p, o) in points_world.iter().zip(out.iter_mut()) {
+            self.point_jacobian(q, link, p, o)?;
+        }
+        Ok(())
+    }
 }
 
 /// Inverse kinematics of the tip link: joint configurations that put the tip at a pose.

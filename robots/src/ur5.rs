@@ -312,6 +312,15 @@ impl Robot for Ur5 {
     ) -> Result<(), RobotError> {
         self.chain.point_jacobian(q, link, point_world, out)
     }
+    fn point_jacobians(
+        &self,
+        q: &[f64],
+        link: usize,
+        points_world: &[Point3<f64>],
+        out: &mut [Vec<Vector3<f64>>],
+    ) -> Result<(), RobotError> {
+        self.chain.point_jacobians(q, link, points_world, out)
+    }
 }
 
 impl InverseKinematics for Ur5 {

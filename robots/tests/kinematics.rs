@@ -123,6 +123,43 @@ fn point_jacobian_matches_central_differences() {
         .unwrap();
 }
 
+/// The Jacobians of several points of one link in one walk of the chain equal one
+/// `point_jacobian` call per point, bit for bit (the planner relies on it: its collision
+/// gradients must not change), and a wrong output size is an error.
+#[test]
+fn point_jacobians_equal_one_call_per_point() {
+    let ur5 = Ur5::new();
+    let strategy = (
+        q_strategy(),
+        0usize..8,
+        proptest::collection::vec(proptest::array::uniform3(-1.0f64..1.0), 1..5),
+    );
+    runner(64)
+        .run(&strategy, |(q, link, points)| {
+            let points: Vec<Point3<f64>> = points
+                .iter()
+                .map(|p| Point3::new(p[0], p[1], p[2]))
+                .collect();
+            let mut many = vec![vec![Vector3::zeros(); 6]; points.len()];
+            ur5.point_jacobians(&q, link, &points, &mut many).unwrap();
+            for (p, jac) in points.iter().zip(&many) {
+                let mut one = vec![Vector3::zeros(); 6];
+                ur5.point_jacobian(&q, link, p, &mut one).unwrap();
+                prop_assert_eq!(&one, jac);
+            }
+            Ok(())
+        })
+        .unwrap();
+    let mut short = vec![vec![Vector3::zeros(); 5]];
+    assert!(ur5
+        .point_jacobians(&[0.0; 6], 3, &[Point3::origin()], &mut short)
+        .is_err());
+    let mut two = vec![vec![Vector3::zeros(); 6]; 2];
+    assert!(ur5
+        .point_jacobians(&[0.0; 6], 3, &[Point3::origin()], &mut two)
+        .is_err());
+}
+
 #[test]
 fn spatial_jacobian_matches_central_differences() {
     let chain = SerialChain::from_urdf_str(UR5_URDF, "base_link", "tool0").unwrap();
