@@ -239,6 +239,66 @@ fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
     }
 }
 
+/// The dense check's shortcuts give its own answers: `dense_accepts` (skipping free samples or
+/// not) its verdict and `dense_clearance` its clearance, bit for bit, on the planned trajectories of the fixture bins
+/// and on random perturbations of them (many of which collide), with the planner's start
+/// contacts and self pairs.
+#[test]
+fn dense_check_shortcuts_equal_the_full_check() {
+    let cell = cell();
+    let settings = PlannerSettings::default();
+    let mut rng = bomp_environments::SplitMix64(11);
+    let (mut accepted, mut rejected) = (0, 0);
+    for scene in [fixture_lift_over(), fixture_clear_wall()] {
+        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+            .unwrap()
+            .unwrap();
+        let problem = pick.problem(&cell.robot).unwrap();
+        let report = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+            .plan(&problem)
+            .unwrap();
+        let planned = report.trajectory.unwrap();
+        let make = |skip: bool| {
+            let mut model =
+                CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings);
+            model.skip_free_samples = skip;
+            model.with_start(problem.start()).unwrap()
+        };
+        let (model, every) = (make(true), make(false));
+        for k in 0..24 {
+            let scale = if k == 0 { 0.0 } else { 20.0 * rng.next_f64() };
+            let j = planned
+                .j
+                .iter()
+                .map(|x| x + scale * (rng.next_f64() - 0.5))
+                .collect();
+            let zeros = vec![0.0; planned.dof];
+            let t = bomp::Trajectory::from_jerk(problem.start(), &zeros, &zeros, j, planned.t_step);
+            for (samples, horizon) in [(10, 1e-3), (200, 1e-3), (10, 0.1)] {
+                let full = model.dense_check(&t, samples, horizon).unwrap();
+                let ok = model.dense_accepts(&t, samples, horizon).unwrap();
+                assert_eq!(ok, full.min_margin >= 0.0, "{k} {samples} {horizon}");
+                assert_eq!(ok, every.dense_accepts(&t, samples, horizon).unwrap());
+                if horizon == 1e-3 {
+                    if ok {
+                        accepted += 1;
+                    } else {
+                        rejected += 1;
+                    }
+                }
+                let clearance = model.dense_clearance(&t, samples, horizon).unwrap();
+                assert_eq!(
+                    clearance.to_bits(),
+                    full.min_clearance.to_bits(),
+                    "{k} {samples} {horizon}: {clearance} vs {}",
+                    full.min_clearance
+                );
+            }
+        }
+    }
+    assert!(accepted >= 4 && rejected >= 12, "{accepted} / {rejected}");
+}
+
 #[test]
 fn every_status_is_reachable() {
     let cell = cell();

@@ -640,11 +640,10 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
                 best = c;
             }
         }
-        let clearance = sqp
-            .model()
-            .dense_check(&best, CLEARANCE_SAMPLES_PER_SEGMENT, CLEARANCE_HORIZON)?
-            .min_clearance
-            + settings.inflation;
+        let clearance =
+            sqp.model()
+                .dense_clearance(&best, CLEARANCE_SAMPLES_PER_SEGMENT, CLEARANCE_HORIZON)?
+                + settings.inflation;
         Ok(finish(
             PlanStatus::Solved,
             Some(best),

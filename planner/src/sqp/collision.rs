@@ -41,6 +41,25 @@
 //! identified by the shape's index (capsules first, then boxes) and the environment's obstacle
 //! index; the rule holds over the whole motion (a pair that has cleared may come back no closer
 //! than it started — in a bin the motion never returns there).
+//!
+//! # Samples far from everything
+//!
+//! The verification of a candidate ([`CollisionModel::dense_accepts`], 200 samples per segment
+//! by default) judges every sample by the pairs within the query distance; a sample with none is
+//! accepted, and above the bin most samples are such, each still costing a forward kinematics
+//! and a query per shape. So at a sample with nothing near, a query reaching [`SKIP_REACH`]
+//! farther gives the room `free` (m) every point of every shape may move before any pair can
+//! come within the query distance (half the room for a self pair, whose two shapes both move).
+//! A bound of how fast any point moves then says how many of the next samples of the segment
+//! certainly have nothing near, and those are skipped. The bound: a point `p` moves at most
+//! `Σ_i |q̇_i|·ρ_i` with `ρ_i = |∂p/∂q_i|` (its distance from joint `i`'s axis), where
+//! `max |q̇_i|` over the segment is exact (the velocity is a quadratic) and `ρ_i` is taken at the
+//! sample over the shape's extreme points (capsule ends, box corners; plus the radius), plus
+//! `free`: while the sum stays below `free` (with a safety factor), no lever can have grown by
+//! more, so the bound holds over the skipped samples. A skipped sample is one the full sweep
+//! would have found empty: the verdict is the same (`tests/planner.rs` checks it against
+//! [`CollisionModel::dense_check`]). The linearization (50 samples per segment) does not skip:
+//! there the probe cost more than it saved (callgrind on two seed-12 picks, 2026-12-24).
 
 use bomp_environments::{CollisionEnv, Contact, OrientedBox, QueryShape};
 use bomp_robots::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, Robot};
@@ -244,6 +263,10 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     /// [`CollisionModel::with_self_pairs`]); each is kept apart like an obstacle pair, with the
     /// point Jacobians of both links.
     pub self_pairs: Vec<(usize, usize)>,
+    /// Skip the samples of [`Self::dense_accepts`] that are certainly free (default: true; see
+    /// the module docs, "Samples far from everything"). The verdict is the same either way; off,
+    /// every sample is queried (for tests and timing comparisons).
+    pub skip_free_samples: bool,
 }
 
 /// The closest approach of a self-collision pair at one configuration.
@@ -262,7 +285,8 @@ pub struct SelfContact {
 }
 
 /// The translational point Jacobian of one link as an affine map of the point:
-/// `J_i(p) = v_i + ω_i × p`, from three point-Jacobian calls; then each contact costs `6n` flops.
+/// `J_i(p) = v_i + ω_i × p`, from the point Jacobians of three points (one walk of the chain);
+/// then each contact costs `6n` flops.
 struct LinkJacobian {
     v: Vec<Vector3<f64>>,
     w: Vec<Vector3<f64>>,
@@ -271,18 +295,24 @@ struct LinkJacobian {
 impl LinkJacobian {
     fn new<R: Robot + ?Sized>(robot: &R, q: &[f64], link: usize) -> Result<Self, PlanError> {
         let n = q.len();
-        let mut v = vec![Vector3::zeros(); n];
-        let mut jx = vec![Vector3::zeros(); n];
-        let mut jy = vec![Vector3::zeros(); n];
+        let mut j = [
+            vec![Vector3::zeros(); n],
+            vec![Vector3::zeros(); n],
+            vec![Vector3::zeros(); n],
+        ];
         robot
-            .point_jacobian(q, link, &Point3::origin(), &mut v)
+            .point_jacobians(
+                q,
+                link,
+                &[
+                    Point3::origin(),
+                    Point3::new(1.0, 0.0, 0.0),
+                    Point3::new(0.0, 1.0, 0.0),
+                ],
+                &mut j,
+            )
             .map_err(PlanError::numerical)?;
-        robot
-            .point_jacobian(q, link, &Point3::new(1.0, 0.0, 0.0), &mut jx)
-            .map_err(PlanError::numerical)?;
-        robot
-            .point_jacobian(q, link, &Point3::new(0.0, 1.0, 0.0), &mut jy)
-            .map_err(PlanError::numerical)?;
+        let [v, jx, jy] = j;
         // ω × x̂ = (0, ω_z, −ω_y), ω × ŷ = (−ω_z, 0, ω_x).
         let w = (0..n)
             .map(|i| {
@@ -307,7 +337,198 @@ impl LinkJacobian {
     }
 }
 
+/// How much farther than the query distance a skip probe looks, m (see the module docs,
+/// "Samples far from everything"): the most a probe can let the shapes move.
+pub const SKIP_REACH: f64 = 0.03;
+/// A probe whose room is below this (m) skips nothing: the sample is judged by the full query.
+const SKIP_MIN_ROOM: f64 = 1e-6;
+/// The share of the room the motion bound may use (the rest absorbs rounding).
+const SKIP_SAFETY: f64 = 0.9;
+/// After a probe that could skip no sample (fast motion in little room), the samples judged by
+/// the full query before the next probe.
+const SKIP_COOLDOWN: usize = 8;
+
+/// The largest `|p(x)|` over `x ∈ [0, 1]` of `p(x) = c0 + c1·x + c2·x²`.
+fn max_abs_quadratic(c0: f64, c1: f64, c2: f64) -> f64 {
+    let mut m = c0.abs().max((c0 + c1 + c2).abs());
+    if c2 != 0.0 {
+        let x = -c1 / (2.0 * c2);
+        if x > 0.0 && x < 1.0 {
+            m = m.max((c0 + x * (c1 + x * c2)).abs());
+        }
+    }
+    m
+}
+
+/// The buffers of skip probes, reused across the samples of a sweep.
+#[derive(Default)]
+struct ProbeScratch {
+    contacts: Vec<Contact>,
+    jacobians: Vec<(usize, LinkJacobian)>,
+    arms: Vec<f64>,
+}
+
+/// The skip state of one sweep over samples (see the module docs, "Samples far from
+/// everything").
+struct FreeSkip {
+    /// Whether skipping is on ([`CollisionModel::skip_free_samples`]).
+    enabled: bool,
+    /// Samples up to this index (of the current segment) are known to be free.
+    covered_to: Option<usize>,
+    /// Whether the last judged sample had nothing near (then the next one is probed).
+    probe: bool,
+    /// Samples still to judge by the full query before the next probe.
+    cooldown: usize,
+}
+
+impl FreeSkip {
+    fn new(enabled: bool) -> Self {
+        FreeSkip {
+            enabled,
+            covered_to: None,
+            probe: enabled,
+            cooldown: 0,
+        }
+    }
+
+    /// A new segment: coverage does not carry over (its speed bound is another).
+    fn next_segment(&mut self) {
+        self.covered_to = None;
+    }
+
+    /// Whether sample `k` of the segment is known to be free.
+    fn covers(&self, k: usize) -> bool {
+        matches!(self.covered_to, Some(c) if k <= c)
+    }
+
+    /// The result of the full query at a sample: whether any pair was within the query distance.
+    fn judged(&mut self, near: bool) {
+        self.probe = self.enabled && !near;
+    }
+}
+
 impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
+    /// At sample `k` of a segment (not covered): whether it is certainly free, probing the
+    /// shapes' room when the skip state asks for it; then `skip` covers it and as many of the
+    /// next samples (up to `last`) as the motion bound allows. `rates` are the segment's largest
+    /// joint speeds (rad/s, or any unit per `spacing`), `spacing` the time between samples.
+    #[allow(clippy::too_many_arguments)]
+    fn probe_free(
+        &self,
+        skip: &mut FreeSkip,
+        k: usize,
+        last: usize,
+        q: &[f64],
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        look: f64,
+        rates: &[f64],
+        spacing: f64,
+        scratch: &mut ProbeScratch,
+    ) -> Result<bool, PlanError> {
+        if !skip.probe {
+            return Ok(false);
+        }
+        if skip.cooldown > 0 {
+            skip.cooldown -= 1;
+            return Ok(false);
+        }
+        let free = self.free_room(shapes, look, &mut scratch.contacts);
+        if !(free > SKIP_MIN_ROOM) {
+            skip.probe = false;
+            skip.cooldown = SKIP_COOLDOWN;
+            return Ok(false);
+        }
+        let speed = self.point_speed_bound(q, shapes, free, rates, scratch)?;
+        // (NaN compares false: no skip; +∞, when no joint moves: the rest of the segment)
+        let m = SKIP_SAFETY * free / (speed * spacing);
+        let rest = last.saturating_sub(k);
+        let m = if m >= rest as f64 {
+            rest
+        } else if m >= 1.0 {
+            m.floor() as usize
+        } else {
+            0
+        };
+        if m == 0 {
+            skip.cooldown = SKIP_COOLDOWN;
+        }
+        skip.covered_to = Some(k + m);
+        Ok(true)
+    }
+
+    /// How far (m) every point of every shape may move from `shapes` before a pair can come
+    /// within `look` (plain distances; half the room of a self pair): `≤ 0` when one is within it
+    /// already, [`SKIP_REACH`] when nothing is within `look + SKIP_REACH`.
+    fn free_room(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        look: f64,
+        contacts: &mut Vec<Contact>,
+    ) -> f64 {
+        let reach = look + SKIP_REACH;
+        let mut nearest = reach;
+        for (shape, _, _) in shapes {
+            self.env.contacts(shape, reach, contacts);
+            for c in contacts.iter() {
+                nearest = nearest.min(c.plain.min(c.distance));
+            }
+            if !(nearest - look > SKIP_MIN_ROOM) {
+                return 0.0;
+            }
+        }
+        let mut free = nearest - look;
+        for p in 0..self.self_pairs.len() {
+            if self.self_pair_beyond(shapes, p, reach) {
+                continue;
+            }
+            let c = self.self_contact(shapes, p);
+            free = free.min(0.5 * (c.distance.min(reach) - look));
+        }
+        free
+    }
+
+    /// An upper bound (m per unit of `rates`) of the speed of any point of `shapes` (at `q`)
+    /// while none has moved `free` (m) yet, for joint speeds bounded by `rates`:
+    /// `Σ_i rates_i · (max_p |∂p/∂q_i| + (radius + free)·|ω_i|)`, the maximum over the shape's
+    /// extreme points (the norm of the affine `∂p/∂q_i` is convex).
+    fn point_speed_bound(
+        &self,
+        q: &[f64],
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        free: f64,
+        rates: &[f64],
+        scratch: &mut ProbeScratch,
+    ) -> Result<f64, PlanError> {
+        let arms = &mut scratch.arms;
+        arms.clear();
+        arms.resize(q.len(), 0.0);
+        scratch.jacobians.clear();
+        for (shape, link, _) in shapes {
+            let pos = self.cached_jacobian(&mut scratch.jacobians, q, *link)?;
+            let j = &scratch.jacobians[pos].1;
+            let mut corners = [Point3::origin(); 8];
+            let (points, radius): (&[Point3<f64>], f64) = match shape {
+                QueryShape::Capsule(c) => {
+                    corners[0] = c.segment.a;
+                    corners[1] = c.segment.b;
+                    (&corners[..2], c.radius)
+                }
+                QueryShape::Cuboid(b) => {
+                    corners = b.corners();
+                    (&corners[..], b.radius)
+                }
+            };
+            for (i, arm) in arms.iter_mut().enumerate() {
+                let lever = points
+                    .iter()
+                    .map(|p| (j.v[i] + j.w[i].cross(&p.coords)).norm())
+                    .fold(0.0, f64::max);
+                *arm = arm.max(lever + (radius + free) * j.w[i].norm());
+            }
+        }
+        Ok(arms.iter().zip(rates).map(|(a, r)| a * r.abs()).sum())
+    }
+
     /// A model with no start contacts. `acceptance` is the planner's acceptance tolerance and
     /// `separation_tolerance` how much closer than at the start a start contact may come.
     #[allow(clippy::too_many_arguments)]
@@ -338,7 +559,35 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             lift_tolerance: 0.0,
             lift_points: Vec::new(),
             self_pairs: Vec::new(),
+            skip_free_samples: true,
         }
+    }
+
+    /// The planner's model of `problem` (its shapes and self pairs) under `settings` (inflation,
+    /// activation, samples, tolerances, lift tolerance), with no start contacts yet.
+    pub fn for_problem(
+        robot: &'a R,
+        env: &'a E,
+        problem: &'a crate::PlanningProblem,
+        settings: &crate::PlannerSettings,
+    ) -> Self {
+        let mut model = Self::new(
+            robot,
+            env,
+            problem.capsules(),
+            problem.boxes(),
+            settings.inflation,
+            settings.activation_distance,
+            settings.speed_floor,
+            settings.samples_per_segment,
+            settings.acceptance_tolerance,
+            settings.separation_tolerance,
+        );
+        model.lift_tolerance = settings.lift_tolerance;
+        if let Some(pairs) = problem.self_pairs() {
+            model = model.with_self_pairs(pairs);
+        }
+        model
     }
 
     /// The model with self-collision pairs: every two capsule shapes whose links `pairs` checks
@@ -395,9 +644,20 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         p: usize,
         horizon: f64,
     ) -> bool {
+        self.self_pair_lower_bound(shapes, p) >= horizon
+    }
+
+    /// The bounding-sphere lower bound of self pair `p`'s distance (see
+    /// [`Self::self_pair_beyond`]), m; `-∞` when a shape is not a capsule.
+    #[inline]
+    fn self_pair_lower_bound(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        p: usize,
+    ) -> f64 {
         let (i, j) = self.self_pairs[p];
         let (QueryShape::Capsule(a), QueryShape::Capsule(b)) = (&shapes[i].0, &shapes[j].0) else {
-            return false;
+            return f64::NEG_INFINITY;
         };
         let (ca, cb) = (
             nalgebra::center(&a.segment.a, &a.segment.b),
@@ -407,7 +667,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             + 0.5 * (b.segment.a - b.segment.b).norm()
             + a.radius
             + b.radius;
-        (ca - cb).norm() - reach + self.inflation >= horizon
+        (ca - cb).norm() - reach + self.inflation
     }
 
     /// Every self-collision pair's contact at `q` closer than `max_distance` (inflated).
@@ -566,13 +826,22 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         let tip = self.robot.tip_link();
         let all_tip = (0..self.num_shapes()).all(|i| self.link_of(i) == tip);
         let mut poses = Vec::new();
-        let tip_pose = self.robot.tip_pose(q).map_err(PlanError::numerical)?;
-        if !all_tip {
+        let tip_pose = if all_tip {
+            self.robot.tip_pose(q).map_err(PlanError::numerical)?
+        } else {
+            // (one walk of the chain: the tip's pose is among the links')
             poses = vec![Isometry3::identity(); self.robot.num_links()];
             self.robot
                 .link_poses(q, &mut poses)
                 .map_err(PlanError::numerical)?;
-        }
+            poses.get(tip).copied().ok_or_else(|| PlanError::Invalid {
+                what: "robot".into(),
+                message: format!(
+                    "its tip link {tip} is not among its {} links",
+                    self.robot.num_links()
+                ),
+            })?
+        };
         let pose_of = |link: usize| -> Result<Isometry3<f64>, PlanError> {
             if link == tip {
                 Ok(tip_pose)
@@ -1087,6 +1356,35 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         }
     }
 
+    /// Visits the dense-check samples of `traj` — the start, then `samples` per segment at
+    /// `k / samples` of it, `k = 1..=samples` — with the time (s) and the world shapes there,
+    /// until `visit` returns `false`.
+    fn each_sample(
+        &self,
+        traj: &Trajectory,
+        samples: usize,
+        mut visit: impl FnMut(f64, &[(QueryShape, usize, Isometry3<f64>)]) -> bool,
+    ) -> Result<(), PlanError> {
+        let n = traj.dof;
+        let mut q = vec![0.0; n];
+        let mut v = vec![0.0; n];
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        for t in 0..traj.horizon() {
+            for k in 0..=samples {
+                if k == 0 && t > 0 {
+                    continue;
+                }
+                let s = k as f64 / samples as f64;
+                traj.eval_segment(t, s, &mut q, &mut v);
+                self.world_shapes(&q, &mut shapes)?;
+                if !visit((t as f64 + s) * traj.t_step, &shapes) {
+                    return Ok(());
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Dense check of the exact constant-jerk trajectory, sampled `samples` times per segment:
     /// the smallest acceptance margin and the clearance to non-start pairs, both capped at
     /// `horizon` (m).
@@ -1096,10 +1394,6 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         samples: usize,
         horizon: f64,
     ) -> Result<DenseCheck, PlanError> {
-        let n = traj.dof;
-        let mut q = vec![0.0; n];
-        let mut v = vec![0.0; n];
-        let mut shapes = Vec::with_capacity(self.num_shapes());
         let mut contacts = Vec::new();
         let look = horizon.max(self.activation);
         let mut out = DenseCheck {
@@ -1107,34 +1401,110 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             min_clearance: horizon,
             worst: None,
         };
+        self.each_sample(traj, samples, |time, shapes| {
+            for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
+                self.env.contacts(shape, look, &mut contacts);
+                for c in &contacts {
+                    let m = self.margin_of(si, c, pose_link);
+                    if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
+                        out.worst = Some(WorstPair {
+                            shape: si,
+                            obstacle: c.obstacle,
+                            time,
+                            margin: m,
+                            distance: c.distance,
+                            start_contact: self.is_start_contact(si, c.obstacle),
+                            wall: c.wall,
+                            support: c.support,
+                            other_shape: None,
+                        });
+                    }
+                    out.min_margin = out.min_margin.min(m);
+                    if !self.is_start_contact(si, c.obstacle) {
+                        out.min_clearance = out.min_clearance.min(c.distance);
+                    }
+                }
+            }
+            for p in 0..self.self_pairs.len() {
+                if self.self_pair_beyond(shapes, p, look) {
+                    continue;
+                }
+                let c = self.self_contact(shapes, p);
+                if c.distance >= look {
+                    continue;
+                }
+                let m = c.distance + self.acceptance;
+                if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
+                    out.worst = Some(WorstPair {
+                        shape: self.self_pairs[p].0,
+                        obstacle: p,
+                        time,
+                        margin: m,
+                        distance: c.distance,
+                        start_contact: false,
+                        wall: false,
+                        support: false,
+                        other_shape: Some(self.self_pairs[p].1),
+                    });
+                }
+                out.min_margin = out.min_margin.min(m);
+                out.min_clearance = out.min_clearance.min(c.distance);
+            }
+            true
+        })?;
+        Ok(out)
+    }
+
+    /// Whether [`Self::dense_check`] with these arguments accepts `traj` (its `min_margin ≥ 0`):
+    /// the same verdict, stopping at the first sample that is not accepted and skipping the
+    /// samples that are certainly free (see the module docs, "Samples far from everything").
+    pub fn dense_accepts(
+        &self,
+        traj: &Trajectory,
+        samples: usize,
+        horizon: f64,
+    ) -> Result<bool, PlanError> {
+        // (the dense check's smallest margin starts at `horizon`)
+        if !(horizon >= 0.0) {
+            return Ok(false);
+        }
+        let look = horizon.max(self.activation);
+        let n = traj.dof;
+        let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
+        let mut rates = vec![0.0; n];
+        let mut shapes = Vec::with_capacity(self.num_shapes());
+        let mut contacts = Vec::new();
+        let mut skip = FreeSkip::new(self.skip_free_samples);
+        let mut probe = ProbeScratch::default();
+        let spacing = traj.t_step / samples as f64;
         for t in 0..traj.horizon() {
-            for k in 0..=samples {
-                if k == 0 && t > 0 {
+            // The largest joint speeds on the segment: v(x·h) is a quadratic in x ∈ [0, 1].
+            let h = traj.t_step;
+            for (i, r) in rates.iter_mut().enumerate() {
+                let k = t * n + i;
+                *r = max_abs_quadratic(traj.v[k], traj.a[k] * h, 0.5 * traj.j[k] * h * h);
+            }
+            skip.next_segment();
+            for k in usize::from(t > 0)..=samples {
+                if skip.covers(k) {
                     continue;
                 }
                 traj.eval_segment(t, k as f64 / samples as f64, &mut q, &mut v);
                 self.world_shapes(&q, &mut shapes)?;
+                if self.probe_free(
+                    &mut skip, k, samples, &q, &shapes, look, &rates, spacing, &mut probe,
+                )? {
+                    continue;
+                }
+                let mut near = false;
                 for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
                     self.env.contacts(shape, look, &mut contacts);
-                    for c in &contacts {
-                        let m = self.margin_of(si, c, pose_link);
-                        if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
-                            out.worst = Some(WorstPair {
-                                shape: si,
-                                obstacle: c.obstacle,
-                                time: (t as f64 + k as f64 / samples as f64) * traj.t_step,
-                                margin: m,
-                                distance: c.distance,
-                                start_contact: self.is_start_contact(si, c.obstacle),
-                                wall: c.wall,
-                                support: c.support,
-                                other_shape: None,
-                            });
-                        }
-                        out.min_margin = out.min_margin.min(m);
-                        if !self.is_start_contact(si, c.obstacle) {
-                            out.min_clearance = out.min_clearance.min(c.distance);
-                        }
+                    near |= !contacts.is_empty();
+                    if contacts
+                        .iter()
+                        .any(|c| self.margin_of(si, c, pose_link) < 0.0)
+                    {
+                        return Ok(false);
                     }
                 }
                 for p in 0..self.self_pairs.len() {
@@ -1142,29 +1512,60 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                         continue;
                     }
                     let c = self.self_contact(&shapes, p);
-                    if c.distance >= look {
-                        continue;
+                    if c.distance < look {
+                        near = true;
+                        if c.distance + self.acceptance < 0.0 {
+                            return Ok(false);
+                        }
                     }
-                    let m = c.distance + self.acceptance;
-                    if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
-                        out.worst = Some(WorstPair {
-                            shape: self.self_pairs[p].0,
-                            obstacle: p,
-                            time: (t as f64 + k as f64 / samples as f64) * traj.t_step,
-                            margin: m,
-                            distance: c.distance,
-                            start_contact: false,
-                            wall: false,
-                            support: false,
-                            other_shape: Some(self.self_pairs[p].1),
-                        });
-                    }
-                    out.min_margin = out.min_margin.min(m);
-                    out.min_clearance = out.min_clearance.min(c.distance);
                 }
+                skip.judged(near);
             }
         }
-        Ok(out)
+        Ok(true)
+    }
+
+    /// [`DenseCheck::min_clearance`] of [`Self::dense_check`] alone (the same number), with each
+    /// query reaching only as far as the smallest clearance found so far instead of `horizon`.
+    ///
+    /// Exact because a query at `max(best, 0)` still returns every contact closer than `best`:
+    /// a contact's distance differs from its plain distance only under the move-up rule, which
+    /// needs a negative plain distance, and environments report by plain distance (for plain
+    /// distances, the [`CollisionEnv::contacts`] contract itself); every contact of the smaller
+    /// query is one of the larger.
+    pub fn dense_clearance(
+        &self,
+        traj: &Trajectory,
+        samples: usize,
+        horizon: f64,
+    ) -> Result<f64, PlanError> {
+        let mut contacts = Vec::new();
+        let look = horizon.max(self.activation);
+        let mut best = horizon;
+        self.each_sample(traj, samples, |_, shapes| {
+            for (si, (shape, _, _)) in shapes.iter().enumerate() {
+                // (a nanometre above `best`, so a pair at exactly `best` or 0 is not in question)
+                let reach = (best.max(0.0) + 1e-9).min(look);
+                self.env.contacts(shape, reach, &mut contacts);
+                for c in &contacts {
+                    if !self.is_start_contact(si, c.obstacle) {
+                        best = best.min(c.distance);
+                    }
+                }
+            }
+            for p in 0..self.self_pairs.len() {
+                let reach = (best.max(0.0) + 1e-9).min(look);
+                if self.self_pair_beyond(shapes, p, reach) {
+                    continue;
+                }
+                let c = self.self_contact(shapes, p);
+                if c.distance < look {
+                    best = best.min(c.distance);
+                }
+            }
+            true
+        })?;
+        Ok(best)
     }
 }
 

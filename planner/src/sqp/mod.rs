@@ -133,22 +133,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
             n: robot.dof(),
             h: settings.horizon,
         };
-        let mut model = CollisionModel::new(
-            robot,
-            env,
-            problem.capsules(),
-            problem.boxes(),
-            settings.inflation,
-            settings.activation_distance,
-            settings.speed_floor,
-            settings.samples_per_segment,
-            settings.acceptance_tolerance,
-            settings.separation_tolerance,
-        );
-        model.lift_tolerance = settings.lift_tolerance;
-        if let Some(pairs) = problem.self_pairs() {
-            model = model.with_self_pairs(pairs);
-        }
+        let model = CollisionModel::for_problem(robot, env, problem, settings);
         Self {
             model,
             backend,
@@ -492,7 +477,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         {
             return Ok(false);
         }
-        if self.model.dense_check(traj, 10, 1e-3)?.min_margin < 0.0 {
+        if !self.model.dense_accepts(traj, 10, 1e-3)? {
             return Ok(false);
         }
         self.verify(traj)
@@ -521,9 +506,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
         if end_err > 1e-6 {
             return Ok(false);
         }
-        let d = self
-            .model
-            .dense_check(traj, self.settings.verify_samples_per_segment, 1e-3)?;
-        Ok(d.min_margin >= 0.0)
+        self.model
+            .dense_accepts(traj, self.settings.verify_samples_per_segment, 1e-3)
     }
 }
