@@ -845,3 +845,209 @@ fn fallback_chains_and_the_clearing_lift() {
     let none = FallbackChain::new(Box::new(LinearWarmStart::default()), vec![]);
     assert_eq!(none.fallback_seeds(&req).unwrap(), Some(vec![]));
 }
+
+/// Clarabel, keeping the solution of every solved QP (the SQP's candidates, in order).
+struct CandidateTape {
+    inner: ClarabelBackend,
+    tape: std::sync::Arc<std::sync::Mutex<Vec<Vec<f64>>>>,
+}
+
+impl QpBackend for CandidateTape {
+    type Settings = std::sync::Arc<std::sync::Mutex<Vec<Vec<f64>>>>;
+    fn new(tape: Self::Settings) -> Self {
+        Self {
+            inner: clarabel(),
+            tape,
+        }
+    }
+    fn name(&self) -> &'static str {
+        "candidate-tape"
+    }
+    fn capabilities(&self) -> bomp_solvers::Capabilities {
+        self.inner.capabilities()
+    }
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
+        self.inner.set_time_limit(limit)
+    }
+    fn setup(&mut self, p: &bomp_solvers::QpProblem) -> Result<(), bomp_solvers::QpError> {
+        self.inner.setup(p)
+    }
+    fn update_values(
+        &mut self,
+        u: &bomp_solvers::QpUpdate<'_>,
+    ) -> Result<(), bomp_solvers::QpError> {
+        self.inner.update_values(u)
+    }
+    fn warm_start(&mut self, x: &[f64], y: Option<&[f64]>) -> Result<(), bomp_solvers::QpError> {
+        self.inner.warm_start(x, y)
+    }
+    fn solve(&mut self) -> Result<bomp_solvers::QpOutcome, bomp_solvers::QpError> {
+        let out = self.inner.solve()?;
+        if out.status.is_solved() {
+            self.tape.lock().unwrap().push(out.x.clone());
+        }
+        Ok(out)
+    }
+}
+
+/// Runs the SQP in first-feasible mode from `init` at `dt` and checks that it returns the first
+/// candidate (the seed itself, then each QP solution in solve order) that passes
+/// [`bomp::sqp::Sqp::accepts_as_is`] / [`bomp::sqp::Sqp::verify`], bit for bit, and nothing
+/// when none passes (so no QP is solved after the answer). Returns the number of QP solves.
+fn check_first_feasible(
+    cell: &bomp::LoadedWorkcell,
+    env: &bomp_environments::CapsuleHeightMapEnv,
+    problem: &PlanningProblem,
+    settings: &PlannerSettings,
+    init: &bomp::Trajectory,
+    dt: f64,
+) -> usize {
+    let layout = bomp::sqp::Layout {
+        n: init.dof,
+        h: init.horizon(),
+    };
+    let tape = std::sync::Arc::default();
+    let mut backend = CandidateTape::new(std::sync::Arc::clone(&tape));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    // (as the planner does: pairs in contact at the start may only separate)
+    let mut sqp = bomp::sqp::Sqp::new(&cell.robot, env, &mut backend, settings, problem);
+    sqp.set_start(problem.start()).unwrap();
+    let outcome = sqp.solve(dt, init, deadline, true).unwrap();
+    drop(sqp);
+    let candidates = tape.lock().unwrap().clone();
+    let mut judge = clarabel();
+    let mut checker = bomp::sqp::Sqp::new(&cell.robot, env, &mut judge, settings, problem);
+    checker.set_start(problem.start()).unwrap();
+    let zeros = vec![0.0; init.dof];
+    let mut first = checker
+        .accepts_as_is(init)
+        .unwrap()
+        .then(|| (init.clone(), 0));
+    for (c, x) in candidates.iter().enumerate() {
+        if first.is_some() {
+            break;
+        }
+        let j = (0..layout.h)
+            .flat_map(|t| (0..layout.n).map(move |i| (t, i)))
+            .map(|(t, i)| x[layout.j(t, i)] / (dt * dt * dt))
+            .collect();
+        let traj = bomp::Trajectory::from_jerk(problem.start(), &zeros, &zeros, j, dt);
+        if checker.verify(&traj).unwrap() {
+            first = Some((traj, c + 1));
+        }
+    }
+    match (outcome, first) {
+        (bomp::sqp::SqpOutcome::Feasible(got), Some((want, c))) => {
+            assert_eq!(
+                got.j,
+                want.j,
+                "not the first verified candidate (number {c} of {})",
+                candidates.len()
+            );
+            assert_eq!(
+                c.max(1),
+                candidates.len().max(1),
+                "QPs solved after the answer"
+            );
+        }
+        (bomp::sqp::SqpOutcome::Feasible(_), None) => {
+            panic!("feasible without a verified candidate")
+        }
+        (other, Some((_, c))) => panic!("candidate {c} verifies, but the SQP ended {other:?}"),
+        (_, None) => {}
+    }
+    candidates.len()
+}
+
+/// First-feasible mode returns the first candidate that passes the dense verification, whether
+/// or not the trust-region merit test would have accepted the step (a step can bring every
+/// pair inside the acceptance tolerance and still raise the ℓ1 penalty, which also counts pairs
+/// inside the activation distance). Seeds: on the fixture bins, knots between the planned ones
+/// and the straight line through the neighbours; on three generated bins (seed 12, where the
+/// merit test used to reject such steps), the shipped learned start at its duration and
+/// longer.
+#[test]
+fn first_feasible_mode_returns_the_first_verified_candidate() {
+    let cell = cell();
+    let settings = PlannerSettings::default();
+    let mut rng = bomp_environments::SplitMix64(5);
+    let mut multi = 0;
+    for scene in [
+        fixture_lift_over(),
+        Scene::stacked_fixture(cell.spec.bin, 5, 3),
+    ] {
+        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+            .unwrap()
+            .unwrap();
+        let problem = pick.problem(&cell.robot).unwrap();
+        let planned = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+            .plan(&problem)
+            .unwrap()
+            .trajectory
+            .unwrap();
+        let (start, goal) = (problem.start(), problem.goal());
+        let h = planned.horizon();
+        for _ in 0..6 {
+            let lambda = rng.next_f64();
+            let dt = planned.t_step * (0.9 + 0.2 * rng.next_f64());
+            let knots: Vec<f64> = (0..=h)
+                .flat_map(|t| {
+                    let planned = &planned;
+                    (0..start.len()).map(move |i| {
+                        let line = start[i] + (goal[i] - start[i]) * t as f64 / h as f64;
+                        let q = planned.q_at(t)[i];
+                        q + lambda * (line - q)
+                    })
+                })
+                .collect();
+            let init = bomp::Trajectory::fit_knots(&knots, start.len(), dt).unwrap();
+            let solves = check_first_feasible(&cell, &pick.env, &problem, &settings, &init, dt);
+            multi += usize::from(solves > 1);
+        }
+    }
+    assert!(multi >= 4, "only {multi} of 12 runs took several steps");
+    #[cfg(feature = "learned")]
+    {
+        use bomp::warmstart::{WarmStartKind, WarmStartRequest};
+        // The pipeline's own set-up (default options: the learned start, the cuboid box
+        // model, carving by the instance image), as `bomp bench` plans these scenes.
+        let sp = bomp::pipeline::ScenePlanner::new(
+            std::sync::Arc::new(cell.clone()),
+            bomp::pipeline::PlanOptions::default(),
+        )
+        .unwrap();
+        let settings = sp.settings().clone();
+        let learned = WarmStartKind::Learned.build(None).unwrap().warm_start;
+        for index in [5, 20, 68] {
+            let g = bomp::scenegen::generate_scene(
+                &cell,
+                &bomp::scenegen::ScenegenSettings::default(),
+                bomp::scenegen::scene_seed(12, index),
+            )
+            .unwrap();
+            let images = bomp::scene::SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
+            let pick = sp.prepare(&g.scene, Some(&images)).unwrap();
+            let problem = pick.problem(&cell.robot).unwrap();
+            let req = WarmStartRequest {
+                heightmap: problem.heightmap(),
+                grasped: problem.grasped_box(),
+                inflation: settings.inflation,
+                cuboid: !problem.boxes().is_empty(),
+                ..WarmStartRequest::new(
+                    problem.start(),
+                    problem.goal(),
+                    settings.horizon,
+                    cell.robot.limits(),
+                    &cell.robot,
+                )
+            };
+            let init = learned.warm_start(&req).unwrap().trajectory;
+            let solves =
+                check_first_feasible(&cell, &pick.env, &problem, &settings, &init, init.t_step);
+            assert!(
+                solves > 1,
+                "scene {index}: the learned start alone was feasible"
+            );
+        }
+    }
+}

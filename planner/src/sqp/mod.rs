@@ -421,6 +421,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized, Q: QpBackend> Sqp<'a, R, E
                         }
                         break; // relinearized: next SQP iteration
                     }
+                    // A step the merit test rejects can still be a feasible trajectory (the
+                    // penalty counts pairs inside the activation distance that the acceptance
+                    // test already passes). The merit only steers the iterates towards
+                    // feasibility; in first-feasible mode a verified candidate is the answer.
+                    if stop_when_feasible && lin_new.min_margin() >= 0.0 {
+                        let traj = self.unpack(&x_new, dt);
+                        if self.verify(&traj)? {
+                            return Ok(SqpOutcome::Feasible(traj));
+                        }
+                    }
                     trust *= s.trust_shrink;
                     if trust < s.min_trust_box
                         || approx.abs() <= s.min_improve_fraction * merit.abs().max(1e-12)
