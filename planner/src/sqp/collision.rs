@@ -1385,6 +1385,64 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         Ok(())
     }
 
+    /// Visits every pair of one sample's shapes within `look` of each other (obstacle pairs
+    /// shape by shape in the environment's order, then the self pairs) as the dense checks judge
+    /// it: its acceptance margin ([`Self::margin_of`]; a self pair's is its distance plus the
+    /// acceptance tolerance) and distance. `time` is left 0 and `start_contact` false (a caller
+    /// that reports it asks [`Self::is_start_contact`]: the verification does not need it). Stops,
+    /// returning false, when `visit` does. `contacts` is scratch.
+    fn pairs_near(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        look: f64,
+        contacts: &mut Vec<Contact>,
+        mut visit: impl FnMut(WorstPair) -> bool,
+    ) -> bool {
+        for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
+            self.env.contacts(shape, look, contacts);
+            for c in contacts.iter() {
+                let pair = WorstPair {
+                    shape: si,
+                    obstacle: c.obstacle,
+                    time: 0.0,
+                    margin: self.margin_of(si, c, pose_link),
+                    distance: c.distance,
+                    start_contact: false,
+                    wall: c.wall,
+                    support: c.support,
+                    other_shape: None,
+                };
+                if !visit(pair) {
+                    return false;
+                }
+            }
+        }
+        for p in 0..self.self_pairs.len() {
+            if self.self_pair_beyond(shapes, p, look) {
+                continue;
+            }
+            let c = self.self_contact(shapes, p);
+            if c.distance >= look {
+                continue;
+            }
+            let pair = WorstPair {
+                shape: self.self_pairs[p].0,
+                obstacle: p,
+                time: 0.0,
+                margin: c.distance + self.acceptance,
+                distance: c.distance,
+                start_contact: false,
+                wall: false,
+                support: false,
+                other_shape: Some(self.self_pairs[p].1),
+            };
+            if !visit(pair) {
+                return false;
+            }
+        }
+        true
+    }
+
     /// Dense check of the exact constant-jerk trajectory, sampled `samples` times per segment:
     /// the smallest acceptance margin and the clearance to non-start pairs, both capped at
     /// `horizon` (m).
@@ -1402,54 +1460,18 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             worst: None,
         };
         self.each_sample(traj, samples, |time, shapes| {
-            for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
-                self.env.contacts(shape, look, &mut contacts);
-                for c in &contacts {
-                    let m = self.margin_of(si, c, pose_link);
-                    if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
-                        out.worst = Some(WorstPair {
-                            shape: si,
-                            obstacle: c.obstacle,
-                            time,
-                            margin: m,
-                            distance: c.distance,
-                            start_contact: self.is_start_contact(si, c.obstacle),
-                            wall: c.wall,
-                            support: c.support,
-                            other_shape: None,
-                        });
-                    }
-                    out.min_margin = out.min_margin.min(m);
-                    if !self.is_start_contact(si, c.obstacle) {
-                        out.min_clearance = out.min_clearance.min(c.distance);
-                    }
+            self.pairs_near(shapes, look, &mut contacts, |mut pair| {
+                pair.start_contact =
+                    pair.other_shape.is_none() && self.is_start_contact(pair.shape, pair.obstacle);
+                if pair.margin < out.worst.map_or(f64::INFINITY, |w| w.margin) {
+                    out.worst = Some(WorstPair { time, ..pair });
                 }
-            }
-            for p in 0..self.self_pairs.len() {
-                if self.self_pair_beyond(shapes, p, look) {
-                    continue;
+                out.min_margin = out.min_margin.min(pair.margin);
+                if !pair.start_contact {
+                    out.min_clearance = out.min_clearance.min(pair.distance);
                 }
-                let c = self.self_contact(shapes, p);
-                if c.distance >= look {
-                    continue;
-                }
-                let m = c.distance + self.acceptance;
-                if m < out.worst.map_or(f64::INFINITY, |w| w.margin) {
-                    out.worst = Some(WorstPair {
-                        shape: self.self_pairs[p].0,
-                        obstacle: p,
-                        time,
-                        margin: m,
-                        distance: c.distance,
-                        start_contact: false,
-                        wall: false,
-                        support: false,
-                        other_shape: Some(self.self_pairs[p].1),
-                    });
-                }
-                out.min_margin = out.min_margin.min(m);
-                out.min_clearance = out.min_clearance.min(c.distance);
-            }
+                true
+            });
             true
         })?;
         Ok(out)
@@ -1497,27 +1519,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     continue;
                 }
                 let mut near = false;
-                for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
-                    self.env.contacts(shape, look, &mut contacts);
-                    near |= !contacts.is_empty();
-                    if contacts
-                        .iter()
-                        .any(|c| self.margin_of(si, c, pose_link) < 0.0)
-                    {
-                        return Ok(false);
-                    }
-                }
-                for p in 0..self.self_pairs.len() {
-                    if self.self_pair_beyond(&shapes, p, look) {
-                        continue;
-                    }
-                    let c = self.self_contact(&shapes, p);
-                    if c.distance < look {
-                        near = true;
-                        if c.distance + self.acceptance < 0.0 {
-                            return Ok(false);
-                        }
-                    }
+                let accepted = self.pairs_near(&shapes, look, &mut contacts, |pair| {
+                    near = true;
+                    pair.margin >= 0.0
+                });
+                if !accepted {
+                    return Ok(false);
                 }
                 skip.judged(near);
             }
