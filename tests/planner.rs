@@ -1028,19 +1028,7 @@ fn first_feasible_mode_returns_the_first_verified_candidate() {
             let images = bomp::scene::SceneImages::from_rgbd(&g.camera, &g.rgbd).unwrap();
             let pick = sp.prepare(&g.scene, Some(&images)).unwrap();
             let problem = pick.problem(&cell.robot).unwrap();
-            let req = WarmStartRequest {
-                heightmap: problem.heightmap(),
-                grasped: problem.grasped_box(),
-                inflation: settings.inflation,
-                cuboid: !problem.boxes().is_empty(),
-                ..WarmStartRequest::new(
-                    problem.start(),
-                    problem.goal(),
-                    settings.horizon,
-                    cell.robot.limits(),
-                    &cell.robot,
-                )
-            };
+            let req = WarmStartRequest::for_problem(&problem, &settings, &cell.robot);
             let init = learned.warm_start(&req).unwrap().trajectory;
             let solves =
                 check_first_feasible(&cell, &pick.env, &problem, &settings, &init, init.t_step);

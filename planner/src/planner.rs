@@ -276,19 +276,7 @@ impl<R: Robot, E: CollisionEnv, Q: QpBackend> Planner<R, E, Q> {
             warm_start: warm_starter.name().to_string(),
             ..PlanMetrics::default()
         };
-        let req = WarmStartRequest {
-            heightmap: problem.heightmap(),
-            grasped: problem.grasped_box(),
-            inflation: settings.inflation,
-            cuboid: !problem.boxes().is_empty(),
-            ..WarmStartRequest::new(
-                problem.start(),
-                problem.goal(),
-                settings.horizon,
-                self.robot.limits(),
-                &self.robot,
-            )
-        };
+        let req = WarmStartRequest::for_problem(problem, &settings, &self.robot);
         let warm = warm_starter.warm_start(&req)?;
         let init = warm.trajectory;
         let h = settings.horizon;

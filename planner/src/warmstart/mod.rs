@@ -225,6 +225,29 @@ impl<'a> WarmStartRequest<'a> {
             t_step: None,
         }
     }
+
+    /// The request the planner makes for `problem` with `settings` (its start, goal, height
+    /// map before carving and grasped box; the settings' horizon and inflation): what a caller
+    /// running [`crate::sqp::Sqp`] itself asks a warm starter for the same start.
+    pub fn for_problem(
+        problem: &'a crate::PlanningProblem,
+        settings: &crate::PlannerSettings,
+        robot: &'a dyn Robot,
+    ) -> Self {
+        Self {
+            heightmap: problem.heightmap(),
+            grasped: problem.grasped_box(),
+            inflation: settings.inflation,
+            cuboid: !problem.boxes().is_empty(),
+            ..Self::new(
+                problem.start(),
+                problem.goal(),
+                settings.horizon,
+                robot.limits(),
+                robot,
+            )
+        }
+    }
 }
 
 /// An initial guess: knots (need not satisfy the dynamics) and a segment duration.
