@@ -4,7 +4,7 @@ use std::collections::{HashMap, HashSet};
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 
-use crate::robot::check_q;
+use crate::robot::{check_jacobians_out, check_q};
 use crate::{JointLimits, Robot, RobotError};
 
 /// Acceleration limit (rad/s² or m/s²) given to every joint of a URDF chain, since URDF has no
@@ -445,20 +445,7 @@ impl Robot for SerialChain {
     ) -> Result<(), RobotError> {
         check_q(q, self.dof())?;
         self.check_link(link)?;
-        if out.len() != points_world.len() {
-            return Err(RobotError::WrongLength {
-                what: "jacobians output",
-                expected: points_world.len(),
-                got: out.len(),
-            });
-        }
-        if let Some(o) = out.iter().find(|o| o.len() != self.dof()) {
-            return Err(RobotError::WrongLength {
-                what: "jacobian output",
-                expected: self.dof(),
-                got: o.len(),
-            });
-        }
+        check_jacobians_out(points_world.len(), out, self.dof())?;
         jacobians_unchecked(&self.segments[..link], q, points_world, out);
         Ok(())
     }

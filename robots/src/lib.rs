@@ -54,7 +54,7 @@ pub use links::{
     fit_capsule, fit_link_capsules, fit_link_capsules_held, hand_capsules, over_reach,
     read_mesh_vertices, resolve_mesh, FittedCapsule, LinkCapsuleSpec, PackageDirs,
 };
-pub use robot::{check_pose, check_q, nearest, InverseKinematics, Robot};
+pub use robot::{check_jacobians_out, check_pose, check_q, nearest, InverseKinematics, Robot};
 pub use selfcoll::{
     capsule_distance, segment_closest, self_collision_pairs, srdf_disabled_pairs,
     SelfCollisionPairs, SkipReason,

@@ -59,13 +59,7 @@ pub trait Robot: Send + Sync {
         points_world: &[Point3<f64>],
         out: &mut [Vec<Vector3<f64>>],
     ) -> Result<(), RobotError> {
-        if out.len() != points_world.len() {
-            return Err(RobotError::WrongLength {
-                what: "jacobians output",
-                expected: points_world.len(),
-                got: out.len(),
-            });
-        }
+        check_jacobians_out(points_world.len(), out, self.dof())?;
         for (p, o) in points_world.iter().zip(out.iter_mut()) {
             self.point_jacobian(q, link, p, o)?;
         }
@@ -128,6 +122,30 @@ pub fn check_q(q: &[f64], dof: usize) -> Result<(), RobotError> {
             what: "q",
             index,
             value,
+        });
+    }
+    Ok(())
+}
+
+/// Checks the output of [`Robot::point_jacobians`]: one Jacobian per point, each of `dof`
+/// columns. Shared by every implementation so they name the same mismatch.
+pub fn check_jacobians_out(
+    points: usize,
+    out: &[Vec<Vector3<f64>>],
+    dof: usize,
+) -> Result<(), RobotError> {
+    if out.len() != points {
+        return Err(RobotError::WrongLength {
+            what: "jacobians output",
+            expected: points,
+            got: out.len(),
+        });
+    }
+    if let Some(o) = out.iter().find(|o| o.len() != dof) {
+        return Err(RobotError::WrongLength {
+            what: "jacobian output",
+            expected: dof,
+            got: o.len(),
         });
     }
     Ok(())

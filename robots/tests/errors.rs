@@ -112,6 +112,79 @@ fn nan_and_wrong_length_q() {
     assert!(matches!(err, RobotError::LinkIndex { index: 99, .. }));
 }
 
+/// `point_jacobians` names a wrong output size the same way for a chain (which walks its joints
+/// once) and for the trait's default (point by point): too few outputs, or one of too few columns.
+#[test]
+fn point_jacobians_wrong_output_sizes() {
+    /// A robot that keeps the trait's default `point_jacobians`.
+    struct Default(Ur5);
+    impl Robot for Default {
+        fn name(&self) -> &str {
+            "default-jacobians"
+        }
+        fn dof(&self) -> usize {
+            self.0.dof()
+        }
+        fn joint_names(&self) -> &[String] {
+            self.0.joint_names()
+        }
+        fn link_names(&self) -> &[String] {
+            self.0.link_names()
+        }
+        fn limits(&self) -> &bomp_robots::JointLimits {
+            self.0.limits()
+        }
+        fn link_poses(&self, q: &[f64], out: &mut [Isometry3<f64>]) -> Result<(), RobotError> {
+            self.0.link_poses(q, out)
+        }
+        fn tip_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, RobotError> {
+            self.0.tip_pose(q)
+        }
+        fn point_jacobian(
+            &self,
+            q: &[f64],
+            link: usize,
+            point_world: &Point3<f64>,
+            out: &mut [Vector3<f64>],
+        ) -> Result<(), RobotError> {
+            self.0.point_jacobian(q, link, point_world, out)
+        }
+    }
+    let points = [Point3::new(0.3, 0.1, 0.2), Point3::new(0.4, 0.0, 0.1)];
+    let robots: [Box<dyn Robot>; 2] = [Box::new(Ur5::new()), Box::new(Default(Ur5::new()))];
+    for robot in &robots {
+        let mut one = vec![vec![Vector3::zeros(); 6]];
+        let err = robot
+            .point_jacobians(&[0.0; 6], 6, &points, &mut one)
+            .unwrap_err();
+        assert_eq!(
+            err,
+            RobotError::WrongLength {
+                what: "jacobians output",
+                expected: 2,
+                got: 1
+            }
+        );
+        let mut short = vec![vec![Vector3::zeros(); 6], vec![Vector3::zeros(); 5]];
+        let err = robot
+            .point_jacobians(&[0.0; 6], 6, &points, &mut short)
+            .unwrap_err();
+        assert_eq!(
+            err,
+            RobotError::WrongLength {
+                what: "jacobian output",
+                expected: 6,
+                got: 5
+            }
+        );
+        let mut good = vec![vec![Vector3::zeros(); 6]; 2];
+        robot
+            .point_jacobians(&[0.1; 6], 6, &points, &mut good)
+            .unwrap();
+        assert!(good[1].iter().any(|c| c.norm() > 1e-3));
+    }
+}
+
 #[test]
 fn unreachable_pose_says_why() {
     let ur5 = Ur5::new();
