@@ -178,9 +178,7 @@ struct Sweep {
     cell_c: Vec<f64>,
     /// Column tops, line-major; `-∞` for removed (carved) columns.
     tops: Vec<f64>,
-    /// Highest top of each line.
-    line_max: Vec<f64>,
-    /// Highest top of any window of a line.
+    /// Highest top of any window of a line (and so of each whole line, [`Sweep::line_max`]).
     range_max: LineRangeMax,
     u0: f64,
     inv_du: f64,
@@ -223,7 +221,7 @@ impl Sweep {
         } else {
             (origin[0], cell[0], origin[1], cell[1])
         };
-        let mut s = Sweep {
+        Sweep {
             transposed,
             n_lines,
             n_cells,
@@ -231,19 +229,18 @@ impl Sweep {
             cell_c,
             range_max: LineRangeMax::new(&tops, n_lines, n_cells),
             tops,
-            line_max: Vec::new(),
             u0,
             inv_du: 1.0 / du,
             v0,
             inv_dv: 1.0 / dv,
             last_cell: (n_cells - 1) as f64,
-        };
-        s.line_max = s
-            .tops
-            .chunks(n_cells)
-            .map(|l| l.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-            .collect();
-        s
+        }
+    }
+
+    /// The highest top of line `line` (`-∞` when every column of it is carved).
+    #[inline(always)]
+    fn line_max(&self, line: usize) -> f64 {
+        self.range_max.max(line, 0, self.n_cells - 1)
     }
 
     /// Lines whose centre `u0 + (l + ½)·du` lies in `[lo, hi]` (no division, no libm call).
@@ -268,10 +265,6 @@ impl Sweep {
         let (line, cell) = if self.transposed { (c, r) } else { (r, c) };
         let start = line * self.n_cells;
         self.tops[start + cell] = top;
-        self.line_max[line] = self.tops[start..start + self.n_cells]
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
         self.range_max
             .set_line(line, &self.tops[start..start + self.n_cells]);
     }
@@ -600,7 +593,7 @@ impl CapsuleHeightMapEnv {
         };
         // Points higher than the line's tallest column + radii + best cannot beat `best` on this
         // line: trim them off (for a tilted tool this drops its upper part).
-        let zcap = s.line_max[line] + q.radius_sum + best.distance;
+        let zcap = s.line_max(line) + q.radius_sum + best.distance;
         let (t_lo, t_hi) = if q.inv_wz != 0.0 {
             let tz = (zcap - q.az) * q.inv_wz;
             let (lo, hi) = if q.wz > 0.0 {
@@ -1116,7 +1109,7 @@ impl CollisionEnv for CapsuleHeightMapEnv {
                     continue;
                 }
                 // Whole line below the query by more than the best distance.
-                if q.zmin - s.line_max[line] - radius_sum > best.distance {
+                if q.zmin - s.line_max(line) - radius_sum > best.distance {
                     continue;
                 }
                 self.sweep_line(s, line, reach, &q, &mut best);
