@@ -293,13 +293,20 @@ struct LinkJacobian {
 }
 
 impl LinkJacobian {
-    fn new<R: Robot + ?Sized>(robot: &R, q: &[f64], link: usize) -> Result<Self, PlanError> {
+    /// Overwrites `self` with `link`'s Jacobian at `q`; `rows` is scratch for the three point
+    /// Jacobians (buffers are reused, so a warm cache allocates nothing).
+    fn fill<R: Robot + ?Sized>(
+        &mut self,
+        robot: &R,
+        q: &[f64],
+        link: usize,
+        rows: &mut [Vec<Vector3<f64>>; 3],
+    ) -> Result<(), PlanError> {
         let n = q.len();
-        let mut j = [
-            vec![Vector3::zeros(); n],
-            vec![Vector3::zeros(); n],
-            vec![Vector3::zeros(); n],
-        ];
+        for r in rows.iter_mut() {
+            r.clear();
+            r.resize(n, Vector3::zeros());
+        }
         robot
             .point_jacobians(
                 q,
@@ -309,18 +316,19 @@ impl LinkJacobian {
                     Point3::new(1.0, 0.0, 0.0),
                     Point3::new(0.0, 1.0, 0.0),
                 ],
-                &mut j,
+                rows,
             )
             .map_err(PlanError::numerical)?;
-        let [v, jx, jy] = j;
+        let [v, jx, jy] = &*rows;
+        self.v.clear();
+        self.v.extend_from_slice(v);
         // ω × x̂ = (0, ω_z, −ω_y), ω × ŷ = (−ω_z, 0, ω_x).
-        let w = (0..n)
-            .map(|i| {
-                let (a, b) = (jx[i] - v[i], jy[i] - v[i]);
-                Vector3::new(b.z, -a.z, a.y)
-            })
-            .collect();
-        Ok(LinkJacobian { v, w })
+        self.w.clear();
+        self.w.extend((0..n).map(|i| {
+            let (a, b) = (jx[i] - v[i], jy[i] - v[i]);
+            Vector3::new(b.z, -a.z, a.y)
+        }));
+        Ok(())
     }
 
     /// `∂d/∂q_i = gᵀ J_i(p)`.
@@ -360,11 +368,65 @@ fn max_abs_quadratic(c0: f64, c1: f64, c2: f64) -> f64 {
     m
 }
 
+/// The Jacobians of the links one sample needs, each computed on first use; cleared per sample
+/// while keeping its buffers, so the sweeps allocate nothing once it is warm.
+#[derive(Default)]
+struct JacobianCache {
+    /// `(link, its Jacobian)`; entries from `used` on are stale buffers kept for reuse.
+    entries: Vec<(usize, LinkJacobian)>,
+    used: usize,
+    /// Scratch of [`LinkJacobian::fill`].
+    rows: [Vec<Vector3<f64>>; 3],
+}
+
+impl JacobianCache {
+    /// Forgets the Jacobians (a new sample).
+    fn clear(&mut self) {
+        self.used = 0;
+    }
+
+    /// The index of `link`'s Jacobian at `q`, computed unless this sample has it already.
+    fn index_of<R: Robot + ?Sized>(
+        &mut self,
+        robot: &R,
+        q: &[f64],
+        link: usize,
+    ) -> Result<usize, PlanError> {
+        if let Some(p) = self.entries[..self.used]
+            .iter()
+            .position(|(l, _)| *l == link)
+        {
+            return Ok(p);
+        }
+        if self.used == self.entries.len() {
+            self.entries.push((
+                link,
+                LinkJacobian {
+                    v: Vec::new(),
+                    w: Vec::new(),
+                },
+            ));
+        }
+        let entry = &mut self.entries[self.used];
+        entry.0 = link;
+        entry.1.fill(robot, q, link, &mut self.rows)?;
+        self.used += 1;
+        Ok(self.used - 1)
+    }
+}
+
+impl std::ops::Index<usize> for JacobianCache {
+    type Output = LinkJacobian;
+    fn index(&self, i: usize) -> &LinkJacobian {
+        &self.entries[..self.used][i].1
+    }
+}
+
 /// The buffers of skip probes, reused across the samples of a sweep.
 #[derive(Default)]
 struct ProbeScratch {
     contacts: Vec<Contact>,
-    jacobians: Vec<(usize, LinkJacobian)>,
+    jacobians: JacobianCache,
     arms: Vec<f64>,
 }
 
@@ -504,8 +566,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         arms.resize(q.len(), 0.0);
         scratch.jacobians.clear();
         for (shape, link, _) in shapes {
-            let pos = self.cached_jacobian(&mut scratch.jacobians, q, *link)?;
-            let j = &scratch.jacobians[pos].1;
+            let pos = scratch.jacobians.index_of(self.robot, q, *link)?;
+            let j = &scratch.jacobians[pos];
             let mut corners = [Point3::origin(); 8];
             let (points, radius): (&[Point3<f64>], f64) = match shape {
                 QueryShape::Capsule(c) => {
@@ -1102,21 +1164,6 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             .collect())
     }
 
-    /// The index in `cache` of `link`'s Jacobian at `q`, computed on first use (the cache is
-    /// per sample).
-    fn cached_jacobian(
-        &self,
-        cache: &mut Vec<(usize, LinkJacobian)>,
-        q: &[f64],
-        link: usize,
-    ) -> Result<usize, PlanError> {
-        if let Some(p) = cache.iter().position(|(l, _)| *l == link) {
-            return Ok(p);
-        }
-        cache.push((link, LinkJacobian::new(self.robot, q, link)?));
-        Ok(cache.len() - 1)
-    }
-
     /// Evaluates D_t. With `weights = None` the CHOMP weights are computed here (and written
     /// into `weights_out`, one per (sample, shape)); with `Some` they are held fixed. `grad`
     /// receives the analytic gradient when given. Returns `(D_t, min distance, min margin)`.
@@ -1137,7 +1184,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         let mut qd = vec![0.0; n];
         let mut shapes = Vec::with_capacity(ns);
         let mut contacts: Vec<Contact> = Vec::new();
-        let mut jac_cache: Vec<(usize, LinkJacobian)> = Vec::new();
+        let mut jac_cache = JacobianCache::default();
         let mut terms: Vec<(f64, Point3<f64>, Vector3<f64>)> = Vec::new();
         if let Some(w) = weights_out.as_deref_mut() {
             w.clear();
@@ -1177,8 +1224,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     continue;
                 };
                 let jac = if need_jac {
-                    let pos = self.cached_jacobian(&mut jac_cache, &q, *link)?;
-                    Some(&jac_cache[pos].1)
+                    let pos = jac_cache.index_of(self.robot, &q, *link)?;
+                    Some(&jac_cache[pos])
                 } else {
                     None
                 };
@@ -1265,7 +1312,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 let mut jacs: [Option<usize>; 2] = [None, None];
                 if need_jac {
                     for (slot, link) in jacs.iter_mut().zip([la, lb]) {
-                        *slot = Some(self.cached_jacobian(&mut jac_cache, &q, link)?);
+                        *slot = Some(jac_cache.index_of(self.robot, &q, link)?);
                     }
                 }
                 let w = match weights {
@@ -1273,8 +1320,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                     None => {
                         let rel = match jacs {
                             [Some(a), Some(b)] => {
-                                jac_cache[a].1.point_velocity(&c.point_a, &qd)
-                                    - jac_cache[b].1.point_velocity(&c.point_b, &qd)
+                                jac_cache[a].point_velocity(&c.point_a, &qd)
+                                    - jac_cache[b].point_velocity(&c.point_b, &qd)
                             }
                             _ => Vector3::zeros(),
                         };
@@ -1288,7 +1335,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 let viol = self.activation - c.distance;
                 value += w * viol;
                 if let (Some(g), [Some(a), Some(bj)]) = (grad.as_deref_mut(), jacs) {
-                    let (ja, jb) = (&jac_cache[a].1, &jac_cache[bj].1);
+                    let (ja, jb) = (&jac_cache[a], &jac_cache[bj]);
                     for i in 0..n {
                         let dd = ja.directional(i, &c.point_a, &c.normal)
                             - jb.directional(i, &c.point_b, &c.normal);
