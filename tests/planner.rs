@@ -299,6 +299,76 @@ fn dense_check_shortcuts_equal_the_full_check() {
     assert!(accepted >= 4 && rejected >= 12, "{accepted} / {rejected}");
 }
 
+/// `dense_accepts` judges each sample as the full check does, also at the edge: trajectories
+/// that rest at one configuration (every sample the same) taken along a planned motion and
+/// nudged by up to a few millimetres, so that many of them have their worst margin within a few
+/// millimetres of zero, under the move-up rule or not, for start contacts and for other pairs.
+#[test]
+fn dense_accepts_judges_configurations_at_the_edge_as_the_full_check() {
+    let cell = cell();
+    let settings = PlannerSettings::default();
+    let mut rng = bomp_environments::SplitMix64(29);
+    let (mut accepted, mut rejected, mut edge) = (0, 0, 0);
+    for scene in [fixture_lift_over(), fixture_clear_wall()] {
+        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
+            .unwrap()
+            .unwrap();
+        let problem = pick.problem(&cell.robot).unwrap();
+        let report = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+            .plan(&problem)
+            .unwrap();
+        let planned = report.trajectory.unwrap();
+        let model = CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings)
+            .with_start(problem.start())
+            .unwrap();
+        let n = planned.dof;
+        let zeros = vec![0.0; n];
+        let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..240 {
+            // Half near the grasp (the start contacts' edge), half anywhere with larger nudges.
+            let near_start = k % 2 == 0;
+            let t = if near_start { 0 } else { k % planned.horizon() };
+            let s = if near_start {
+                0.3 * rng.next_f64()
+            } else {
+                rng.next_f64()
+            };
+            planned.eval_segment(t, s, &mut q, &mut v);
+            let scale = if near_start {
+                [0.0, 0.002, 0.005, 0.01][(k / 2) % 4]
+            } else {
+                [0.0, 0.01, 0.04, 0.1][(k / 2) % 4]
+            };
+            let nudged: Vec<f64> = q
+                .iter()
+                .map(|x| x + scale * (rng.next_f64() - 0.5))
+                .collect();
+            let rest = bomp::Trajectory::from_jerk(&nudged, &zeros, &zeros, vec![0.0; n * 2], 0.05);
+            // (a horizon of 0.1 m, so that the margin is not capped near the edge)
+            let full = model.dense_check(&rest, 2, 0.1).unwrap();
+            let ok = model.dense_accepts(&rest, 2, 0.1).unwrap();
+            assert_eq!(
+                ok,
+                full.min_margin >= 0.0,
+                "{k}: margin {}",
+                full.min_margin
+            );
+            if ok {
+                accepted += 1;
+            } else {
+                rejected += 1;
+            }
+            if full.min_margin.abs() < 0.003 {
+                edge += 1;
+            }
+        }
+    }
+    assert!(
+        accepted >= 40 && rejected >= 40 && edge >= 40,
+        "{accepted} accepted, {rejected} rejected, {edge} within 3 mm of the edge"
+    );
+}
+
 #[test]
 fn every_status_is_reachable() {
     let cell = cell();

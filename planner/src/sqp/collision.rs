@@ -46,7 +46,10 @@
 //!
 //! The verification of a candidate ([`CollisionModel::dense_accepts`], 200 samples per segment
 //! by default) judges every sample by the pairs within the query distance; a sample with none is
-//! accepted, and above the bin most samples are such, each still costing a forward kinematics
+//! accepted. Only a pair with a negative plain distance can be rejected, so that distance is
+//! 1 µm, not the dense check's `max(horizon, activation)` (`CollisionModel::verdict_reach`; the
+//! straight-up lift rule, when on, keeps the longer one). Above the bin most samples have no
+//! pair within it, each still costing a forward kinematics
 //! and a query per shape. So at a sample with nothing near, a query reaching [`SKIP_REACH`]
 //! farther gives the room `free` (m) every point of every shape may move before any pair can
 //! come within the query distance (half the room for a self pair, whose two shapes both move).
@@ -1524,6 +1527,24 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         Ok(out)
     }
 
+    /// How far the queries of [`Self::dense_accepts`] must look to find every pair that could
+    /// be rejected, m. Only a pair with a negative margin rejects, and every margin is positive
+    /// while the pair's plain distance is (non-start pairs and self pairs are accepted down to
+    /// `−acceptance`; a start contact down to its start value less the tolerance, itself at most
+    /// `−acceptance`; the move-up rule, whose distance may be far below the plain one, applies
+    /// only to a negative plain distance, and environments report by plain distance). So the
+    /// queries only need the pairs with a negative plain distance: 1 µm, not the dense check's
+    /// `max(horizon, activation)`. The exception is the straight-up lift rule
+    /// ([`Self::lift_points`]), whose margin does not follow the distance; with it the queries
+    /// look as far as the dense check does.
+    fn verdict_reach(&self, horizon: f64) -> f64 {
+        if self.lift_points.is_empty() {
+            1e-6
+        } else {
+            horizon.max(self.activation)
+        }
+    }
+
     /// Whether [`Self::dense_check`] with these arguments accepts `traj` (its `min_margin ≥ 0`):
     /// the same verdict, stopping at the first sample that is not accepted and skipping the
     /// samples that are certainly free (see the module docs, "Samples far from everything").
@@ -1537,7 +1558,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         if !(horizon >= 0.0) {
             return Ok(false);
         }
-        let look = horizon.max(self.activation);
+        let look = self.verdict_reach(horizon);
         let n = traj.dof;
         let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
         let mut rates = vec![0.0; n];
