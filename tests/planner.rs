@@ -239,6 +239,25 @@ fn fixture_bins_are_solved_collision_free_and_optimal_is_not_longer() {
     }
 }
 
+/// The two fixture bins' picks, their problems and their planned trajectories.
+fn fixture_plans(
+    cell: &bomp::LoadedWorkcell,
+) -> Vec<(bomp::scene::Pick, PlanningProblem, bomp::Trajectory)> {
+    [fixture_lift_over(), fixture_clear_wall()]
+        .iter()
+        .map(|scene| {
+            let pick = prepare_pick(scene, cell, &PickSettings::default())
+                .unwrap()
+                .unwrap();
+            let problem = pick.problem(&cell.robot).unwrap();
+            let report = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
+                .plan(&problem)
+                .unwrap();
+            (pick, problem, report.trajectory.unwrap())
+        })
+        .collect()
+}
+
 /// The dense check's shortcuts give its own answers: `dense_accepts` (skipping free samples or
 /// not) its verdict and `dense_clearance` its clearance, bit for bit, on the planned trajectories of the fixture bins
 /// and on random perturbations of them (many of which collide), with the planner's start
@@ -249,15 +268,7 @@ fn dense_check_shortcuts_equal_the_full_check() {
     let settings = PlannerSettings::default();
     let mut rng = bomp_environments::SplitMix64(11);
     let (mut accepted, mut rejected) = (0, 0);
-    for scene in [fixture_lift_over(), fixture_clear_wall()] {
-        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
-            .unwrap()
-            .unwrap();
-        let problem = pick.problem(&cell.robot).unwrap();
-        let report = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
-            .plan(&problem)
-            .unwrap();
-        let planned = report.trajectory.unwrap();
+    for (pick, problem, planned) in fixture_plans(&cell) {
         let make = |skip: bool| {
             let mut model =
                 CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings);
@@ -309,15 +320,7 @@ fn dense_accepts_judges_configurations_at_the_edge_as_the_full_check() {
     let settings = PlannerSettings::default();
     let mut rng = bomp_environments::SplitMix64(29);
     let (mut accepted, mut rejected, mut edge) = (0, 0, 0);
-    for scene in [fixture_lift_over(), fixture_clear_wall()] {
-        let pick = prepare_pick(&scene, &cell, &PickSettings::default())
-            .unwrap()
-            .unwrap();
-        let problem = pick.problem(&cell.robot).unwrap();
-        let report = Planner::new(cell.robot.clone(), pick.env.clone(), clarabel())
-            .plan(&problem)
-            .unwrap();
-        let planned = report.trajectory.unwrap();
+    for (pick, problem, planned) in fixture_plans(&cell) {
         let model = CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings)
             .with_start(problem.start())
             .unwrap();
