@@ -319,11 +319,15 @@ fn dense_accepts_judges_configurations_at_the_edge_as_the_full_check() {
     let cell = cell();
     let settings = PlannerSettings::default();
     let mut rng = bomp_environments::SplitMix64(29);
-    let (mut accepted, mut rejected, mut edge) = (0, 0, 0);
+    let (mut accepted, mut rejected, mut edge, mut strict_rejected) = (0, 0, 0, 0);
     for (pick, problem, planned) in fixture_plans(&cell) {
         let model = CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings)
             .with_start(problem.start())
             .unwrap();
+        let mut strict = CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings)
+            .with_start(problem.start())
+            .unwrap();
+        strict.acceptance = -0.004;
         let n = planned.dof;
         let zeros = vec![0.0; n];
         let (mut q, mut v) = (vec![0.0; n], vec![0.0; n]);
@@ -356,6 +360,15 @@ fn dense_accepts_judges_configurations_at_the_edge_as_the_full_check() {
                 "{k}: margin {}",
                 full.min_margin
             );
+            // A model that asks for 4 mm of clearance (a negative acceptance) judges alike too.
+            let strict_full = strict.dense_check(&rest, 2, 0.1).unwrap();
+            assert_eq!(
+                strict.dense_accepts(&rest, 2, 0.1).unwrap(),
+                strict_full.min_margin >= 0.0,
+                "{k}: strict margin {}",
+                strict_full.min_margin
+            );
+            strict_rejected += usize::from(strict_full.min_margin < 0.0 && ok);
             if ok {
                 accepted += 1;
             } else {
@@ -367,8 +380,9 @@ fn dense_accepts_judges_configurations_at_the_edge_as_the_full_check() {
         }
     }
     assert!(
-        accepted >= 40 && rejected >= 40 && edge >= 40,
-        "{accepted} accepted, {rejected} rejected, {edge} within 3 mm of the edge"
+        accepted >= 40 && rejected >= 40 && edge >= 40 && strict_rejected >= 10,
+        "{accepted} accepted, {rejected} rejected, {edge} within 3 mm of the edge, \
+         {strict_rejected} rejected only by the strict model"
     );
 }
 

@@ -1534,14 +1534,16 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
     /// `−acceptance`; the move-up rule, whose distance may be far below the plain one, applies
     /// only to a negative plain distance, and environments report by plain distance). So the
     /// queries only need the pairs with a negative plain distance: 1 µm, not the dense check's
-    /// `max(horizon, activation)`. The exception is the straight-up lift rule
-    /// ([`Self::lift_points`]), whose margin does not follow the distance; with it the queries
-    /// look as far as the dense check does.
+    /// `max(horizon, activation)` (farther by `−acceptance` for a model built with a negative
+    /// acceptance, which rejects pairs that are still apart). The exception is the straight-up
+    /// lift rule ([`Self::lift_points`]), whose margin does not follow the distance; with it the
+    /// queries look as far as the dense check does.
     fn verdict_reach(&self, horizon: f64) -> f64 {
+        let dense = horizon.max(self.activation);
         if self.lift_points.is_empty() {
-            1e-6
+            ((-self.acceptance).max(0.0) + 1e-6).min(dense)
         } else {
-            horizon.max(self.activation)
+            dense
         }
     }
 
