@@ -21,7 +21,14 @@
 //! `½xᵀP_t x + p_tᵀx`, feedback `u = K_t x + k_t` from the Cholesky factor of `Q_uu`) and one
 //! forward rollout per channel. The blocks are a few entries wide, so they are written out here
 //! (a call into faer would cost more than their arithmetic); the Schur complement, of the size
-//! of the coupling rows, is where faer's dense Cholesky is used.
+//! of the coupling rows, is where faer's dense product and Cholesky are used.
+//!
+//! The Schur complement's columns are backward passes of right-hand sides with a few nonzeros
+//! (a collision row touches two knots). Each factorization caches the closed-loop matrices
+//! `M_t = A_t + B_t K_t` and `L_t⁻¹B_tᵀ`, so a stage without nonzeros costs one s×s and one r×s
+//! product; a planner joint (3 states, 1 input) has a kernel on fixed-size arrays. Per-stage
+//! blocks are stored flat, and the stage work allocates nothing (faer's product and Cholesky
+//! of the Schur complement do, once per factorization).
 //!
 //! The multipliers of the eliminated equalities come last, from stationarity, stage by stage
 //! backwards (each dynamics row has one entry on the next knot).
@@ -47,27 +54,33 @@ enum DynEntry {
     Input(usize),
 }
 
-/// One channel's components and its per-stage factors.
+/// One channel's components and its per-stage factors. Per-stage blocks are stored flat, stage
+/// after stage, row-major (`s` states, `r` inputs).
+#[derive(Default)]
 struct Channel {
     /// Stage-local state indices (`0..nx`) of this channel.
     states: Vec<usize>,
     /// Stage-local input indices (`0..nu`).
     inputs: Vec<usize>,
-    /// Per stage t < N: A (s×s, row-major), B (s×r).
-    a: Vec<Vec<f64>>,
-    b: Vec<Vec<f64>>,
-    /// Per knot t ≤ N: the stage Hessian block ((s+r)×(s+r) for t < N, s×s for t = N),
-    /// row-major, states first.
-    h: Vec<Vec<f64>>,
-    /// Per knot: value-function Hessian P_t (s×s).
-    p: Vec<Vec<f64>>,
+    /// Per stage t < N: A (s×s at `t·s²`), B (s×r at `t·s·r`).
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// Per knot t ≤ N: the stage Hessian block ((s+r)² for t < N, s² for t = N, at
+    /// [`Channel::h_offset`]), states first.
+    h: Vec<f64>,
+    /// Per knot: value-function Hessian P_t (s×s at `t·s²`).
+    p: Vec<f64>,
     /// Per stage: Cholesky factor of Q_uu (r×r, lower), K_t (r×s), Q_xu (s×r).
-    luu: Vec<Vec<f64>>,
-    k: Vec<Vec<f64>>,
-    qxu: Vec<Vec<f64>>,
+    luu: Vec<f64>,
+    k: Vec<f64>,
+    qxu: Vec<f64>,
     /// Per stage: P_{t+1} A and P_{t+1} B (cached products of the backward pass).
-    pa: Vec<Vec<f64>>,
-    pb: Vec<Vec<f64>>,
+    pa: Vec<f64>,
+    pb: Vec<f64>,
+    /// Per stage: the closed-loop matrix `M_t = A_t + B_t K_t` (s×s) and `L_t⁻¹ B_tᵀ` (r×s),
+    /// which make a homogeneous backward pass `p_t = M_tᵀ p_{t+1}`, `w_t = L_t⁻¹B_tᵀ p_{t+1}`.
+    mcl: Vec<f64>,
+    lbt: Vec<f64>,
     /// Free initial states (channel-local) and the Cholesky factor of P_0 on them.
     free0: Vec<usize>,
     l0: Vec<f64>,
@@ -82,6 +95,11 @@ struct Channel {
     t1: Vec<f64>,
     t2: Vec<f64>,
     t3: Vec<f64>,
+    /// Scratch of the factorization: Q_uu (r×r), one column of K (r), and a free-initial-state
+    /// right-hand side (s).
+    quu: Vec<f64>,
+    kcol: Vec<f64>,
+    rhs0: Vec<f64>,
 }
 
 /// A row's entries: (nz index into A.nzval, column).
@@ -96,7 +114,6 @@ pub(crate) struct StagedKkt {
     roles: Vec<StageVar>,
     /// Channel and channel-local position of each stage-local state / input.
     state_channel: Vec<(usize, usize)>,
-    input_channel: Vec<(usize, usize)>,
     channels: Vec<Channel>,
     /// Every row's entries (transposed pattern of A).
     row_entries: Vec<RowEntries>,
@@ -113,6 +130,10 @@ pub(crate) struct StagedKkt {
     own: Vec<f64>,
     /// Per row: `Some((stage, channel))` if the pattern lies in one stage and one channel.
     local_of_row: Vec<Option<(usize, usize)>>,
+    /// Per row entry (parallel to `row_entries`): its position in its stage block, and its
+    /// (stage, channel).
+    entry_pos: Vec<Vec<usize>>,
+    entry_stage: Vec<Vec<(usize, usize)>>,
     /// P's entries: (nz index, stage, channel, local i, local j) with local indices into the
     /// stage block (states first).
     p_entries: Vec<(usize, usize, usize, usize, usize)>,
@@ -125,8 +146,15 @@ pub(crate) struct StagedKkt {
     /// Coupling rows (Schur complement), their D, and K⁻¹Cᵀ (one n-vector per row).
     coupling: Vec<usize>,
     schur: Option<faer::linalg::solvers::Llt<f64>>,
-    /// Whether each x_0 component is fixed (and by which row).
+    /// Whether each x_0 component is fixed (and by which row), and the same as a mask.
     fixed0: Vec<Option<usize>>,
+    fixed0_mask: Vec<bool>,
+    /// The local inequality rows of this factorization.
+    local_rows: Vec<usize>,
+    /// The square-root Schur factor W (one column per coupling row), and scratch: the
+    /// current coupling row's terms per channel (knot, position in the stage block, value).
+    w: Mat<f64>,
+    row_terms: Vec<Vec<(usize, usize, f64)>>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -197,29 +225,7 @@ impl StagedKkt {
             let r = find(&mut uf, i);
             if channel_of_root[r] == usize::MAX {
                 channel_of_root[r] = channels.len();
-                channels.push(Channel {
-                    states: Vec::new(),
-                    inputs: Vec::new(),
-                    a: Vec::new(),
-                    b: Vec::new(),
-                    h: Vec::new(),
-                    p: Vec::new(),
-                    luu: Vec::new(),
-                    k: Vec::new(),
-                    qxu: Vec::new(),
-                    pa: Vec::new(),
-                    pb: Vec::new(),
-                    free0: Vec::new(),
-                    l0: Vec::new(),
-                    pv: Vec::new(),
-                    kv: Vec::new(),
-                    cols_x: Vec::new(),
-                    cols_u: Vec::new(),
-                    xv: Vec::new(),
-                    t1: Vec::new(),
-                    t2: Vec::new(),
-                    t3: Vec::new(),
-                });
+                channels.push(Channel::default());
             }
             let c = channel_of_root[r];
             if i < nx {
@@ -236,22 +242,22 @@ impl StagedKkt {
             ch.t1 = vec![0.0; s.max(r)];
             ch.t2 = vec![0.0; s.max(r)];
             ch.t3 = vec![0.0; s.max(r)];
-            ch.a = vec![vec![0.0; s * s]; horizon];
-            ch.b = vec![vec![0.0; s * r]; horizon];
-            ch.h = (0..=horizon)
-                .map(|t| {
-                    let w = if t < horizon { s + r } else { s };
-                    vec![0.0; w * w]
-                })
-                .collect();
-            ch.p = vec![vec![0.0; s * s]; horizon + 1];
-            ch.luu = vec![vec![0.0; r * r]; horizon];
-            ch.k = vec![vec![0.0; r * s]; horizon];
-            ch.qxu = vec![vec![0.0; s * r]; horizon];
-            ch.pa = vec![vec![0.0; s * s]; horizon];
-            ch.pb = vec![vec![0.0; s * r]; horizon];
+            ch.a = vec![0.0; horizon * s * s];
+            ch.b = vec![0.0; horizon * s * r];
+            ch.h = vec![0.0; horizon * (s + r) * (s + r) + s * s];
+            ch.p = vec![0.0; (horizon + 1) * s * s];
+            ch.luu = vec![0.0; horizon * r * r];
+            ch.k = vec![0.0; horizon * r * s];
+            ch.qxu = vec![0.0; horizon * s * r];
+            ch.pa = vec![0.0; horizon * s * s];
+            ch.pb = vec![0.0; horizon * s * r];
+            ch.mcl = vec![0.0; horizon * s * s];
+            ch.lbt = vec![0.0; horizon * r * s];
             ch.pv = vec![0.0; (horizon + 1) * s];
             ch.kv = vec![0.0; horizon * r];
+            ch.quu = vec![0.0; r * r];
+            ch.kcol = vec![0.0; r];
+            ch.rhs0 = vec![0.0; s];
             ch.cols_x = (0..=horizon)
                 .flat_map(|t| ch.states.iter().map(move |&k| stages.state_col(t, k)))
                 .collect();
@@ -314,13 +320,33 @@ impl StagedKkt {
                 p_entries.push((k, t, c, pi, pj));
             }
         }
+        let entry_pos = row_entries
+            .iter()
+            .map(|entries| {
+                entries
+                    .iter()
+                    .map(|&(_, col)| place(roles[col]).2)
+                    .collect()
+            })
+            .collect();
+        let entry_stage = row_entries
+            .iter()
+            .map(|entries| {
+                entries
+                    .iter()
+                    .map(|&(_, col)| {
+                        let (t, c, _) = place(roles[col]);
+                        (t, c)
+                    })
+                    .collect()
+            })
+            .collect();
         Ok(Self {
             n,
             horizon,
             nx,
             roles,
             state_channel,
-            input_channel,
             channels,
             row_entries,
             state_cols: (0..=horizon)
@@ -332,36 +358,47 @@ impl StagedKkt {
             dyn_index,
             dyn_roles,
             local_of_row,
+            entry_pos,
+            entry_stage,
             p_entries,
             sigma: vec![0.0; m],
             role: vec![RowRole::Free; m],
             coupling: Vec::new(),
             schur: None,
             fixed0: vec![None; nx],
+            fixed0_mask: vec![false; nx],
+            local_rows: Vec::new(),
+            w: Mat::zeros(0, 0),
+            row_terms: Vec::new(),
         })
-    }
-
-    /// Block position of a variable: (stage, channel, position in the stage block).
-    fn place(&self, col: usize) -> (usize, usize, usize) {
-        match self.roles[col] {
-            StageVar::State { stage, index } => {
-                let (c, pos) = self.state_channel[index];
-                (stage, c, pos)
-            }
-            StageVar::Input { stage, index } => {
-                let (c, pos) = self.input_channel[index];
-                (stage, c, self.channels[c].states.len() + pos)
-            }
-        }
     }
 
     /// Factors the Newton matrix for row weights `d` (0: equality, large: free).
     pub(crate) fn factor(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
+        self.classify(qp, d)?;
+        let av = &qp.a().nzval;
+        self.load_dynamics(av)?;
+        self.load_hessians(qp);
+        let horizon = self.horizon;
+        let fixed0 = &mut self.fixed0_mask;
+        for (f, m) in self.fixed0.iter().zip(fixed0.iter_mut()) {
+            *m = f.is_some();
+        }
+        for ch in &mut self.channels {
+            ch.factor(horizon, fixed0)?;
+        }
+        self.factor_schur(av, d)
+    }
+
+    /// Row roles for this factorization: dynamics, initial-state fixings, local rows (with
+    /// their weights σ = 1/D) and coupling rows.
+    fn classify(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
         let (l, u) = (qp.l(), qp.u());
         let m = d.len();
         let av = &qp.a().nzval;
         self.fixed0.iter_mut().for_each(|f| *f = None);
         self.coupling.clear();
+        self.local_rows.clear();
         for row in 0..m {
             let is_eq = l[row] == u[row];
             let free = !l[row].is_finite() && !u[row].is_finite();
@@ -391,6 +428,7 @@ impl StagedKkt {
                     }
                 } else {
                     self.sigma[row] = 1.0 / d[row];
+                    self.local_rows.push(row);
                     RowRole::Local
                 }
             } else {
@@ -410,13 +448,15 @@ impl StagedKkt {
                 }
             }
         }
+        Ok(())
+    }
 
-        // Dynamics matrices.
+    /// The dynamics matrices `A_t`, `B_t` of every channel, and each dynamics row's own
+    /// coefficient.
+    fn load_dynamics(&mut self, av: &[f64]) -> Result<(), String> {
         for ch in &mut self.channels {
-            for t in 0..self.horizon {
-                ch.a[t].iter_mut().for_each(|v| *v = 0.0);
-                ch.b[t].iter_mut().for_each(|v| *v = 0.0);
-            }
+            ch.a.fill(0.0);
+            ch.b.fill(0.0);
         }
         for t in 0..self.horizon {
             for k in 0..self.nx {
@@ -426,109 +466,113 @@ impl StagedKkt {
                 let (c, kk) = self.state_channel[k];
                 let ch = &mut self.channels[c];
                 let (s, r) = (ch.states.len(), ch.inputs.len());
+                let (a, b) = (&mut ch.a[t * s * s..], &mut ch.b[t * s * r..]);
                 for (e, &(nz, _)) in self.row_entries[row].iter().enumerate() {
                     match self.dyn_roles[row][e] {
                         DynEntry::Own => {}
-                        DynEntry::State(j) => ch.a[t][kk * s + j] -= av[nz] / own,
-                        DynEntry::Input(j) => ch.b[t][kk * r + j] -= av[nz] / own,
+                        DynEntry::State(j) => a[kk * s + j] -= av[nz] / own,
+                        DynEntry::Input(j) => b[kk * r + j] -= av[nz] / own,
                     }
                 }
             }
         }
-        // Stage Hessians: P, local rows, regularization.
+        Ok(())
+    }
+
+    /// The stage Hessian blocks: P, the local rows' `σ aaᵀ`, and the regularization.
+    fn load_hessians(&mut self, qp: &QpProblem) {
+        let horizon = self.horizon;
         for ch in &mut self.channels {
-            for h in &mut ch.h {
-                h.iter_mut().for_each(|v| *v = 0.0);
-            }
+            ch.h.fill(0.0);
         }
+        let pv = &qp.p().nzval;
         for &(nz, t, c, i, j) in &self.p_entries {
             let ch = &mut self.channels[c];
-            let w = ch.block_width(t, self.horizon);
-            let v = qp.p().nzval[nz];
-            ch.h[t][i * w + j] += v;
+            let (off, w) = (ch.h_offset(t), ch.block_width(t, horizon));
+            let v = pv[nz];
+            ch.h[off + i * w + j] += v;
             if i != j {
-                ch.h[t][j * w + i] += v;
+                ch.h[off + j * w + i] += v;
             }
         }
-        for row in 0..m {
-            if self.role[row] != RowRole::Local {
-                continue;
-            }
+        let av = &qp.a().nzval;
+        for &row in &self.local_rows {
             let (t, c) = self.local_of_row[row].expect("local row");
             let sig = self.sigma[row];
-            let entries = &self.row_entries[row];
-            let w = self.channels[c].block_width(t, self.horizon);
-            for &(nz1, col1) in entries {
-                let (_, _, p1) = self.place(col1);
-                for &(nz2, col2) in entries {
-                    let (_, _, p2) = self.place(col2);
-                    self.channels[c].h[t][p1 * w + p2] += sig * av[nz1] * av[nz2];
+            let (entries, pos) = (&self.row_entries[row], &self.entry_pos[row]);
+            let ch = &mut self.channels[c];
+            let (off, w) = (ch.h_offset(t), ch.block_width(t, horizon));
+            let h = &mut ch.h[off..off + w * w];
+            for (&(nz1, _), &p1) in entries.iter().zip(pos) {
+                let v1 = sig * av[nz1];
+                for (&(nz2, _), &p2) in entries.iter().zip(pos) {
+                    h[p1 * w + p2] += v1 * av[nz2];
                 }
             }
         }
-        let horizon = self.horizon;
-        let fixed0: Vec<bool> = self.fixed0.iter().map(|f| f.is_some()).collect();
         for ch in &mut self.channels {
             for t in 0..=horizon {
-                let w = ch.block_width(t, horizon);
+                let (off, w) = (ch.h_offset(t), ch.block_width(t, horizon));
                 for i in 0..w {
-                    ch.h[t][i * w + i] += DELTA;
+                    ch.h[off + i * w + i] += DELTA;
                 }
             }
-            ch.factor(horizon, &fixed0)?;
         }
+    }
 
-        // Schur complement over the coupling rows.
+    /// The Cholesky factor of the Schur complement over the coupling rows.
+    fn factor_schur(&mut self, av: &[f64], d: &[f64]) -> Result<(), String> {
         let mc = self.coupling.len();
         self.schur = None;
-        if mc > 0 {
-            // S = C K⁻¹ Cᵀ + D_C in square-root form: for a homogeneous right-hand side g the
-            // backward pass gives w_t = L_t⁻¹ q_u,t (Q_uu = L Lᵀ) with gᵀK⁻¹g = Σ‖w_t‖², so by
-            // linearity S = WᵀW with one column of W per coupling row (backward passes only,
-            // each from the row's last stage).
-            let dim_w: usize = self.channels.iter().map(|c| c.w_len(self.horizon)).sum();
-            let mut w = Mat::<f64>::zeros(dim_w, mc);
-            let mut g = vec![0.0; self.n];
-            let mut lasts: Vec<Option<usize>> = vec![None; self.channels.len()];
-            for (a_i, &row) in self.coupling.iter().enumerate() {
-                for &(nz, col) in &self.row_entries[row] {
-                    g[col] += av[nz];
-                }
-                // The last stage the row touches in each channel (the backward pass starts
-                // there; untouched channels contribute nothing).
-                lasts.iter_mut().for_each(|l| *l = None);
-                for &(_, col) in &self.row_entries[row] {
-                    let (t, c, _) = self.place(col);
-                    lasts[c] = Some(lasts[c].map_or(t, |l: usize| l.max(t)));
-                }
-                let mut offset = 0;
-                let col = w
-                    .col_mut(a_i)
-                    .try_as_col_major_mut()
-                    .expect("contiguous column")
-                    .as_slice_mut();
-                for (ch, last) in self.channels.iter_mut().zip(&lasts) {
-                    let len = ch.w_len(self.horizon);
-                    if let Some(last) = *last {
-                        ch.sqrt_column(self.horizon, &g, last, &mut col[offset..offset + len]);
-                    }
-                    offset += len;
-                }
-                for &(_, col) in &self.row_entries[row] {
-                    g[col] = 0.0;
-                }
-            }
-            let mut s = w.transpose() * &w;
-            for (a_i, &row) in self.coupling.iter().enumerate() {
-                s[(a_i, a_i)] += d[row] + DELTA;
-            }
-            let llt = s.llt(Side::Lower).map_err(|e| {
-                format!(
-                    "the Schur complement of the coupling rows is not positive definite ({e:?})"
-                )
-            })?;
-            self.schur = Some(llt);
+        if mc == 0 {
+            return Ok(());
         }
+        // S = C K⁻¹ Cᵀ + D_C in square-root form: for a homogeneous right-hand side g the
+        // backward pass gives w_t = L_t⁻¹ q_u,t (Q_uu = L Lᵀ) with gᵀK⁻¹g = Σ‖w_t‖², so by
+        // linearity S = WᵀW with one column of W per coupling row (backward passes only,
+        // each from the row's last stage in each channel it touches; faer does the product).
+        let horizon = self.horizon;
+        let nch = self.channels.len();
+        let dim_w: usize = self.channels.iter().map(|c| c.w_len(horizon)).sum();
+        if self.w.nrows() != dim_w || self.w.ncols() != mc {
+            self.w = Mat::<f64>::zeros(dim_w, mc);
+        } else {
+            self.w.fill(0.0);
+        }
+        self.row_terms.resize_with(nch, Vec::new);
+        for (a_i, &row) in self.coupling.iter().enumerate() {
+            // The row's entries, by channel.
+            self.row_terms.iter_mut().for_each(Vec::clear);
+            for ((&(nz, _), &(t, c)), &pos) in self.row_entries[row]
+                .iter()
+                .zip(&self.entry_stage[row])
+                .zip(&self.entry_pos[row])
+            {
+                self.row_terms[c].push((t, pos, av[nz]));
+            }
+            let col = self
+                .w
+                .col_mut(a_i)
+                .try_as_col_major_mut()
+                .expect("contiguous column")
+                .as_slice_mut();
+            let mut offset = 0;
+            for (ch, terms) in self.channels.iter_mut().zip(&self.row_terms) {
+                let len = ch.w_len(horizon);
+                if let Some(last) = terms.iter().map(|&(t, _, _)| t).max() {
+                    ch.sqrt_column(horizon, terms, last, &mut col[offset..offset + len]);
+                }
+                offset += len;
+            }
+        }
+        let mut s = self.w.transpose() * &self.w;
+        for (a_i, &row) in self.coupling.iter().enumerate() {
+            s[(a_i, a_i)] += d[row] + DELTA;
+        }
+        let llt = s.llt(Side::Lower).map_err(|e| {
+            format!("the Schur complement of the coupling rows is not positive definite ({e:?})")
+        })?;
+        self.schur = Some(llt);
         Ok(())
     }
 
@@ -583,14 +627,11 @@ impl StagedKkt {
         dy: &mut [f64],
     ) {
         let av = &qp.a().nzval;
-        let m = b2.len();
         let mut g = b1.to_vec();
-        for row in 0..m {
-            if self.role[row] == RowRole::Local {
-                let w = self.sigma[row] * b2[row];
-                for &(nz, col) in &self.row_entries[row] {
-                    g[col] += av[nz] * w;
-                }
+        for &row in &self.local_rows {
+            let w = self.sigma[row] * b2[row];
+            for &(nz, col) in &self.row_entries[row] {
+                g[col] += av[nz] * w;
             }
         }
         let mut c = vec![0.0; self.horizon * self.nx];
@@ -633,14 +674,12 @@ impl StagedKkt {
             }
             self.apply_k_inverse(&g, Some(&c), Some(&x0), dz);
         }
-        for row in 0..m {
-            if self.role[row] == RowRole::Local {
-                let mut acc = -b2[row];
-                for &(nz, col) in &self.row_entries[row] {
-                    acc += av[nz] * dz[col];
-                }
-                dy[row] = self.sigma[row] * acc;
+        for &row in &self.local_rows {
+            let mut acc = -b2[row];
+            for &(nz, col) in &self.row_entries[row] {
+                acc += av[nz] * dz[col];
             }
+            dy[row] = self.sigma[row] * acc;
         }
         // Multipliers of the eliminated equalities from stationarity: ρ = b₁ − P dz − Σ a dy.
         let mut rho = vec![0.0; self.n];
@@ -648,12 +687,10 @@ impl StagedKkt {
         for (r, b) in rho.iter_mut().zip(b1) {
             *r = b - *r;
         }
-        for row in 0..m {
-            if matches!(self.role[row], RowRole::Local | RowRole::Coupling) {
-                let w = dy[row];
-                for &(nz, col) in &self.row_entries[row] {
-                    rho[col] -= av[nz] * w;
-                }
+        for &row in self.local_rows.iter().chain(&self.coupling) {
+            let w = dy[row];
+            for &(nz, col) in &self.row_entries[row] {
+                rho[col] -= av[nz] * w;
             }
         }
         for t in (0..self.horizon).rev() {
@@ -687,13 +724,65 @@ impl Channel {
     }
 
     /// This channel's part of the square-root column of a homogeneous right-hand side g
-    /// (no offsets, initial states at zero) that is zero after knot `last`: `w_t = L_t⁻¹ q_u,t`
-    /// for every stage, then `L_0⁻¹ p_0` on the free initial states (`out` starts zeroed).
-    fn sqrt_column(&mut self, horizon: usize, g: &[f64], last: usize, out: &mut [f64]) {
+    /// (no offsets, initial states at zero) whose nonzeros are `terms` — (knot, position in
+    /// the stage block, value), none after knot `last`: `w_t = L_t⁻¹ q_u,t` for every stage
+    /// t ≤ `last`, then `L_0⁻¹ p_0` on the free initial states (`out` starts zeroed).
+    fn sqrt_column(
+        &mut self,
+        horizon: usize,
+        terms: &[(usize, usize, f64)],
+        last: usize,
+        out: &mut [f64],
+    ) {
         match (self.states.len(), self.inputs.len()) {
-            (3, 1) => self.sqrt_column_sized(3, 1, horizon, g, last, out),
-            (0, 1) => self.sqrt_column_sized(0, 1, horizon, g, last, out),
-            (s, r) => self.sqrt_column_sized(s, r, horizon, g, last, out),
+            (3, 1) if self.free0.is_empty() => self.sqrt_column_31(horizon, terms, last, out),
+            (3, 1) => self.sqrt_column_sized(3, 1, horizon, terms, last, out),
+            (0, 1) => self.sqrt_column_sized(0, 1, horizon, terms, last, out),
+            (s, r) => self.sqrt_column_sized(s, r, horizon, terms, last, out),
+        }
+    }
+
+    /// [`Channel::sqrt_column`] for a channel of 3 states and 1 input with a fixed initial
+    /// state (each joint of the planner): the same recursion on fixed-size arrays, so that
+    /// the homogeneous stages cost a 3×3 and a 1×3 product and nothing else.
+    fn sqrt_column_31(
+        &self,
+        horizon: usize,
+        terms: &[(usize, usize, f64)],
+        last: usize,
+        out: &mut [f64],
+    ) {
+        let mut p = [0.0f64; 3];
+        if last == horizon {
+            for &(t, pos, v) in terms {
+                if t == horizon {
+                    p[pos] -= v;
+                }
+            }
+        }
+        let stages = (last + 1).min(horizon);
+        let blocks = self.mcl.chunks_exact(9).zip(self.lbt.chunks_exact(3));
+        let blocks = blocks
+            .zip(self.k.chunks_exact(3).zip(&self.luu))
+            .zip(out.iter_mut());
+        for (t, (((m, lb), (k, &l)), w)) in blocks.enumerate().take(stages).rev() {
+            // w_t = L⁻¹(Bᵀp − g_u), p_t = Mᵀp − g_x − Kᵀg_u (with p = p_{t+1}).
+            let (mut gx, mut gu) = ([0.0f64; 3], 0.0);
+            for &(tt, pos, v) in terms {
+                if tt == t {
+                    if pos < 3 {
+                        gx[pos] += v;
+                    } else {
+                        gu += v;
+                    }
+                }
+            }
+            *w = lb[0] * p[0] + lb[1] * p[1] + lb[2] * p[2] - gu / l;
+            let mut pn = [0.0f64; 3];
+            for (i, pi) in pn.iter_mut().enumerate() {
+                *pi = m[i] * p[0] + m[3 + i] * p[1] + m[6 + i] * p[2] - gx[i] - k[i] * gu;
+            }
+            p = pn;
         }
     }
 
@@ -705,37 +794,59 @@ impl Channel {
         s: usize,
         r: usize,
         horizon: usize,
-        g: &[f64],
+        terms: &[(usize, usize, f64)],
         last: usize,
         out: &mut [f64],
     ) {
         let (p, pn, qu) = (&mut self.t1, &mut self.t2, &mut self.t3);
         p.fill(0.0);
         if last == horizon {
-            for i in 0..s {
-                p[i] = -g[self.cols_x[horizon * s + i]];
+            for &(t, pos, v) in terms {
+                if t == horizon {
+                    p[pos] -= v;
+                }
             }
         }
+        let (ss, sr, rr) = (s * s, s * r, r * r);
         for t in (0..(last + 1).min(horizon)).rev() {
-            let (a, b, qxu, l) = (&self.a[t], &self.b[t], &self.qxu[t], &self.luu[t]);
-            for j in 0..r {
-                let mut acc = -g[self.cols_u[t * r + j]];
+            let mcl = &self.mcl[t * ss..(t + 1) * ss];
+            let lbt = &self.lbt[t * sr..(t + 1) * sr];
+            // w_t = L⁻¹(Bᵀp − g_u), p_t = Mᵀp − g_x − Kᵀg_u (with p = p_{t+1}).
+            let here = terms.iter().any(|&(tt, _, _)| tt == t);
+            if here {
+                qu[..r].fill(0.0);
+                pn[..s].fill(0.0);
+                for &(tt, pos, v) in terms {
+                    if tt == t {
+                        if pos < s {
+                            pn[pos] -= v;
+                        } else {
+                            qu[pos - s] -= v;
+                        }
+                    }
+                }
+                let k = &self.k[t * sr..(t + 1) * sr];
                 for i in 0..s {
-                    acc += b[i * r + j] * p[i];
+                    for j in 0..r {
+                        pn[i] -= k[j * s + i] * -qu[j];
+                    }
                 }
-                qu[j] = acc;
+                forward_subst(&self.luu[t * rr..(t + 1) * rr], r, &mut qu[..r]);
+            } else {
+                qu[..r].fill(0.0);
+                pn[..s].fill(0.0);
             }
-            // w = L⁻¹ q_u, then −k = L⁻ᵀ w
-            forward_subst(l, r, &mut qu[..r]);
-            out[t * r..(t + 1) * r].copy_from_slice(&qu[..r]);
-            backward_subst(l, r, &mut qu[..r]);
-            for i in 0..s {
-                let mut acc = -g[self.cols_x[t * s + i]];
-                for k in 0..s {
-                    acc += a[k * s + i] * p[k];
+            for j in 0..r {
+                let mut acc = qu[j];
+                for i in 0..s {
+                    acc += lbt[j * s + i] * p[i];
                 }
-                for j in 0..r {
-                    acc -= qxu[i * r + j] * qu[j];
+                out[t * r + j] = acc;
+            }
+            for i in 0..s {
+                let mut acc = pn[i];
+                for k in 0..s {
+                    acc += mcl[k * s + i] * p[k];
                 }
                 pn[i] = acc;
             }
@@ -823,7 +934,7 @@ impl Channel {
                     cc[i] = c[t * nx + self.states[i]];
                 }
             }
-            let p1 = &self.p[t + 1];
+            let p1 = &self.p[(t + 1) * s * s..(t + 2) * s * s];
             let (pnext, pcur) = {
                 let (lo, hi) = pv.split_at_mut((t + 1) * s);
                 (&hi[..s], &mut lo[t * s..])
@@ -839,7 +950,7 @@ impl Channel {
                 pc[i] = acc;
             }
             // q_u = h_u + Bᵀ pc, k_t = −Q_uu⁻¹ q_u
-            let b = &self.b[t];
+            let b = &self.b[t * s * r..(t + 1) * s * r];
             for j in 0..r {
                 let mut acc = -g[self.cols_u[t * r + j]];
                 for i in 0..s {
@@ -847,10 +958,11 @@ impl Channel {
                 }
                 qu[j] = -acc;
             }
-            chol_solve(&self.luu[t], r, &mut qu[..r]);
+            chol_solve(&self.luu[t * r * r..(t + 1) * r * r], r, &mut qu[..r]);
             self.kv[t * r..(t + 1) * r].copy_from_slice(&qu[..r]);
             // p_t = h_x + Aᵀ pc + Q_xu k_t
-            let (a, qxu) = (&self.a[t], &self.qxu[t]);
+            let a = &self.a[t * s * s..(t + 1) * s * s];
+            let qxu = &self.qxu[t * s * r..(t + 1) * s * r];
             for (i, pi) in pcur[..s].iter_mut().enumerate() {
                 let mut acc = -g[self.cols_x[t * s + i]];
                 for k in 0..s {
@@ -870,23 +982,26 @@ impl Channel {
         }
         if !self.free0.is_empty() {
             let nf = self.free0.len();
-            let mut rhs = vec![0.0; nf];
+            let rhs = &mut self.rhs0[..nf];
             for (fi, &i) in self.free0.iter().enumerate() {
                 let mut acc = -pv[i];
                 for j in 0..s {
                     if !self.free0.contains(&j) {
-                        acc -= self.p[0][i * s + j] * xv[j];
+                        acc -= self.p[i * s + j] * xv[j];
                     }
                 }
                 rhs[fi] = acc;
             }
-            chol_solve(&self.l0, nf, &mut rhs);
+            chol_solve(&self.l0, nf, rhs);
             for (fi, &i) in self.free0.iter().enumerate() {
                 xv[i] = rhs[fi];
             }
         }
         for t in 0..horizon {
-            let (k, kv) = (&self.k[t], &self.kv[t * r..(t + 1) * r]);
+            let (k, kv) = (
+                &self.k[t * r * s..(t + 1) * r * s],
+                &self.kv[t * r..(t + 1) * r],
+            );
             let (cur, rest) = xv.split_at_mut((t + 1) * s);
             let (xs, next) = (&cur[t * s..], &mut rest[..s]);
             for j in 0..r {
@@ -896,7 +1011,8 @@ impl Channel {
                 }
                 us[j] = acc;
             }
-            let (a, b) = (&self.a[t], &self.b[t]);
+            let a = &self.a[t * s * s..(t + 1) * s * s];
+            let b = &self.b[t * s * r..(t + 1) * s * r];
             for i in 0..s {
                 let mut acc = c.map_or(0.0, |c| c[t * nx + self.states[i]]);
                 for (aij, xj) in a[i * s..(i + 1) * s].iter().zip(xs) {
@@ -914,6 +1030,12 @@ impl Channel {
         for (&col, &x) in self.cols_x.iter().zip(xv.iter()) {
             out[col] = x;
         }
+    }
+
+    /// Where the stage block of knot t starts in `h`.
+    fn h_offset(&self, t: usize) -> usize {
+        let w = self.states.len() + self.inputs.len();
+        t * w * w
     }
 
     /// Width of the stage block at knot t (states and inputs; states only at the last knot).
@@ -945,13 +1067,18 @@ impl Channel {
         fixed0: &[bool],
     ) -> Result<(), String> {
         let w = s + r;
+        let (ss, sr, rr) = (s * s, s * r, r * r);
         // P_N = H_N.
-        self.p[horizon].copy_from_slice(&self.h[horizon]);
-        let mut quu = vec![0.0; r * r];
+        let hn = self.h_offset(horizon);
+        self.p[horizon * ss..(horizon + 1) * ss].copy_from_slice(&self.h[hn..hn + ss]);
         for t in (0..horizon).rev() {
-            let (a, b, h) = (&self.a[t], &self.b[t], &self.h[t]);
-            let p1 = &self.p[t + 1];
-            let (pa, pb) = (&mut self.pa[t], &mut self.pb[t]);
+            let a = &self.a[t * ss..(t + 1) * ss];
+            let b = &self.b[t * sr..(t + 1) * sr];
+            let h = &self.h[t * w * w..(t + 1) * w * w];
+            let (p_lo, p_hi) = self.p.split_at_mut((t + 1) * ss);
+            let (pt, p1) = (&mut p_lo[t * ss..], &p_hi[..ss]);
+            let pa = &mut self.pa[t * ss..(t + 1) * ss];
+            let pb = &mut self.pb[t * sr..(t + 1) * sr];
             // PA = P A, PB = P B
             for i in 0..s {
                 for j in 0..s {
@@ -970,6 +1097,7 @@ impl Channel {
                 }
             }
             // Q_uu = H_uu + Bᵀ P B, Q_xu = H_xu + Aᵀ P B, Q_xx = H_xx + Aᵀ P A
+            let quu = &mut self.quu[..rr];
             for i in 0..r {
                 for j in 0..r {
                     let mut acc = h[(s + i) * w + s + j];
@@ -979,7 +1107,7 @@ impl Channel {
                     quu[i * r + j] = acc;
                 }
             }
-            let qxu = &mut self.qxu[t];
+            let qxu = &mut self.qxu[t * sr..(t + 1) * sr];
             for i in 0..s {
                 for j in 0..r {
                     let mut acc = h[i * w + s + j];
@@ -989,25 +1117,43 @@ impl Channel {
                     qxu[i * r + j] = acc;
                 }
             }
-            let luu = &mut self.luu[t];
-            luu.copy_from_slice(&quu);
+            let luu = &mut self.luu[t * rr..(t + 1) * rr];
+            luu.copy_from_slice(quu);
             if !chol_in_place(luu, r) {
                 return Err(format!("Q_uu of stage {t} is not positive definite"));
             }
             // K = −Q_uu⁻¹ Q_ux (r×s), column by column.
-            let k = &mut self.k[t];
-            let mut col = vec![0.0; r];
+            let k = &mut self.k[t * sr..(t + 1) * sr];
+            let col = &mut self.kcol[..r];
             for i in 0..s {
                 for j in 0..r {
                     col[j] = -qxu[i * r + j];
                 }
-                chol_solve(luu, r, &mut col);
+                chol_solve(luu, r, col);
                 for j in 0..r {
                     k[j * s + i] = col[j];
                 }
             }
+            // M = A + B K, and L⁻¹Bᵀ column by column.
+            let mcl = &mut self.mcl[t * ss..(t + 1) * ss];
+            for i in 0..s {
+                for j in 0..s {
+                    let mut acc = a[i * s + j];
+                    for kk in 0..r {
+                        acc += b[i * r + kk] * k[kk * s + j];
+                    }
+                    mcl[i * s + j] = acc;
+                }
+            }
+            let lbt = &mut self.lbt[t * sr..(t + 1) * sr];
+            for i in 0..s {
+                col.copy_from_slice(&b[i * r..(i + 1) * r]);
+                forward_subst(luu, r, col);
+                for j in 0..r {
+                    lbt[j * s + i] = col[j];
+                }
+            }
             // P_t = Q_xx + Q_xu K (symmetrized).
-            let mut pt = vec![0.0; s * s];
             for i in 0..s {
                 for j in 0..s {
                     let mut acc = h[i * w + j];
@@ -1027,15 +1173,16 @@ impl Channel {
                     pt[j * s + i] = v;
                 }
             }
-            self.p[t] = pt;
         }
         // The free initial states.
-        self.free0 = (0..s).filter(|&i| !fixed0[self.states[i]]).collect();
+        self.free0.clear();
+        self.free0
+            .extend((0..s).filter(|&i| !fixed0[self.states[i]]));
         let nf = self.free0.len();
-        self.l0 = vec![0.0; nf * nf];
+        self.l0.resize(nf * nf, 0.0);
         for (fi, &i) in self.free0.iter().enumerate() {
             for (fj, &j) in self.free0.iter().enumerate() {
-                self.l0[fi * nf + fj] = self.p[0][i * s + j];
+                self.l0[fi * nf + fj] = self.p[i * s + j];
             }
         }
         if nf > 0 && !chol_in_place(&mut self.l0, nf) {
@@ -1114,15 +1261,18 @@ mod tests {
     use proptest::prelude::*;
     use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
-    /// A random staged problem: `channels` independent channels of 1–2 states and 1 input
-    /// (dense dynamics and stage costs inside a channel), fixed initial states, box rows on
+    /// A random staged problem: `channels` independent channels of 1–3 states and 1 input
+    /// (dense dynamics and stage costs inside a channel), fixed initial states (in a quarter
+    /// of the problems some are free), box rows on
     /// some variables, coupling rows over random variables, and optionally a fixed terminal
     /// state. Returns the problem and the Newton weights D (0 on equalities).
     fn random_problem(seed: u64) -> (QpProblem, Vec<f64>) {
         let mut rng = crate::conformance::SplitMix64(seed);
         let horizon = 1 + rng.below(5);
         let channels = 1 + rng.below(3);
-        let sizes: Vec<usize> = (0..channels).map(|_| 1 + rng.below(2)).collect();
+        // 1–3 states per channel (3 with one input is a joint of the planner, which has its
+        // own kernel).
+        let sizes: Vec<usize> = (0..channels).map(|_| 1 + rng.below(3)).collect();
         let nx: usize = sizes.iter().sum();
         let nu = channels;
         let x_col = |t: usize, k: usize| t * (nx + nu) + k;
@@ -1200,7 +1350,12 @@ mod tests {
             d.push(0.0);
             *row += 1;
         };
+        // Most initial states fixed (as the planner's), some free.
+        let free_start = rng.next_f64() < 0.25;
         for k in 0..nx {
+            if free_start && rng.next_f64() < 0.5 {
+                continue;
+            }
             fix(
                 &mut row,
                 x_col(0, k),
