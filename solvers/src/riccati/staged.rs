@@ -812,10 +812,10 @@ impl Channel {
             let mcl = &self.mcl[t * ss..(t + 1) * ss];
             let lbt = &self.lbt[t * sr..(t + 1) * sr];
             // w_t = L⁻¹(Bᵀp − g_u), p_t = Mᵀp − g_x − Kᵀg_u (with p = p_{t+1}).
-            let here = terms.iter().any(|&(tt, _, _)| tt == t);
-            if here {
-                qu[..r].fill(0.0);
-                pn[..s].fill(0.0);
+            // qu = −g_u, pn = −g_x − Kᵀg_u, then qu ← −L⁻¹g_u (only at knots with terms).
+            qu[..r].fill(0.0);
+            pn[..s].fill(0.0);
+            if terms.iter().any(|&(tt, _, _)| tt == t) {
                 for &(tt, pos, v) in terms {
                     if tt == t {
                         if pos < s {
@@ -828,13 +828,10 @@ impl Channel {
                 let k = &self.k[t * sr..(t + 1) * sr];
                 for i in 0..s {
                     for j in 0..r {
-                        pn[i] -= k[j * s + i] * -qu[j];
+                        pn[i] += k[j * s + i] * qu[j];
                     }
                 }
                 forward_subst(&self.luu[t * rr..(t + 1) * rr], r, &mut qu[..r]);
-            } else {
-                qu[..r].fill(0.0);
-                pn[..s].fill(0.0);
             }
             for j in 0..r {
                 let mut acc = qu[j];
