@@ -105,3 +105,62 @@ fn infeasible_stage_is_reported() {
     assert_eq!(r.status, QpStatus::PrimalInfeasible, "{:?}", r.details);
     assert!(r.x.iter().all(|v| v.is_nan()));
 }
+
+/// Durations the jerk limits cannot meet, over trust regions from tight to none and collision
+/// rows from none to steep: the Riccati backend reports primal infeasibility with a certificate
+/// that is one (`Aᵀδy ≈ 0`, a negative support value), and finds it about as fast as Clarabel
+/// (it used to wait for the dual iterate to point along a certificate: 514 iterations over
+/// these 18 problems, up to 46 on one, where Clarabel takes 186; checking the projected
+/// predictor direction takes 316, at most 26 on one).
+#[test]
+fn infeasible_durations_are_certified_promptly() {
+    let goal = [1.5, -1.0, 1.2, -1.7, -1.57, 0.3];
+    let (mut total_c, mut total_r) = (0, 0);
+    for dt in [0.01, 0.02, 0.03] {
+        for trust in [0.05, 0.3, f64::INFINITY] {
+            for g in [0.0, 1.0] {
+                let qp = layout_qp(dt, trust, &START, &goal, g);
+                let (c, r) = both(&qp);
+                let case = format!("dt {dt}, trust {trust}, gradients {g}");
+                assert_eq!(c.status, QpStatus::PrimalInfeasible, "{case}");
+                assert_eq!(
+                    r.status,
+                    QpStatus::PrimalInfeasible,
+                    "{case}: {:?}",
+                    r.details
+                );
+                assert!(r.iterations <= 30, "{case}: {} iterations", r.iterations);
+                total_c += c.iterations;
+                total_r += r.iterations;
+                let y = r
+                    .details
+                    .primal_infeasibility_certificate
+                    .as_ref()
+                    .expect("a certificate");
+                let ny = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let mut support = 0.0;
+                for (i, &v) in y.iter().enumerate() {
+                    if v > 0.0 {
+                        assert!(qp.u()[i].is_finite(), "{case}: row {i} has no upper bound");
+                        support += v * qp.u()[i];
+                    } else if v < 0.0 {
+                        assert!(qp.l()[i].is_finite(), "{case}: row {i} has no lower bound");
+                        support += v * qp.l()[i];
+                    }
+                }
+                let mut aty = vec![0.0; qp.num_vars()];
+                for (row, col, v) in qp.a().iter() {
+                    aty[col] += v * y[row];
+                }
+                let res = aty.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                assert!(support / ny < -1e-8, "{case}: support {support}, |y| {ny}");
+                assert!(res / ny <= 1e-8, "{case}: |Aᵀy| {res}, |y| {ny}");
+            }
+        }
+    }
+    println!("iterations to the certificate: clarabel {total_c}, riccati {total_r}");
+    assert!(
+        total_r <= 2 * total_c,
+        "clarabel {total_c}, riccati {total_r}"
+    );
+}

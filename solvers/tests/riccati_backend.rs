@@ -188,3 +188,56 @@ fn stage_mismatch_names_the_problem() {
     // The right description is accepted.
     assert!(qp.with_stages(planner_shaped_stages(shape)).is_ok());
 }
+
+/// Values that no longer fit the stage structure (every equality loosened into an inequality,
+/// so the dynamics rows are not dynamics any more) make the staged factorization fail; the run
+/// continues with the sparse LDLᵀ from the same iterate, says so, and ends where a run on the
+/// sparse path alone ends.
+#[test]
+fn staged_failure_continues_with_the_sparse_ldlt() {
+    use bomp_solvers::QpUpdate;
+    let qp = planner_shaped_qp_staged(5);
+    let l: Vec<f64> = qp
+        .l()
+        .iter()
+        .zip(qp.u())
+        .map(|(&l, &u)| if l == u { l - 1e-3 } else { l })
+        .collect();
+    let mut loose = qp.clone();
+    loose
+        .update(&QpUpdate {
+            l: Some(&l),
+            ..Default::default()
+        })
+        .unwrap();
+    let mut b = RiccatiBackend::new(Default::default());
+    b.setup(&qp).unwrap();
+    b.update_values(&QpUpdate {
+        l: Some(&l),
+        ..Default::default()
+    })
+    .unwrap();
+    let switched = b.solve().unwrap();
+    let sparse = solve::<RiccatiBackend>(
+        RiccatiSettings {
+            use_stages: false,
+            ..Default::default()
+        },
+        &loose,
+    );
+    assert_eq!(switched.status, QpStatus::Solved, "{:?}", switched.details);
+    assert!(
+        switched.details.raw_status.contains("sparse ldlt"),
+        "{}",
+        switched.details.raw_status
+    );
+    let msg = switched.details.message.clone().unwrap_or_default();
+    assert!(
+        msg.contains("continued with the sparse LDLᵀ") && !msg.contains("fell back"),
+        "{msg}"
+    );
+    assert_eq!(switched.iterations, sparse.iterations);
+    for (a, b) in switched.x.iter().zip(&sparse.x) {
+        assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+}

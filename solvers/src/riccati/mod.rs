@@ -19,7 +19,14 @@
 //! dual residuals and the mean complementarity are below the tolerances (relative to the data),
 //! and reports primal or dual infeasibility when the iterates' directions satisfy the
 //! certificate conditions (a `δy` with `Aᵀδy ≈ 0` and a negative support value; a `δx` with
-//! `Pδx ≈ 0`, `qᵀδx < 0` in the recession cone of the rows).
+//! `Pδx ≈ 0`, `qᵀδx < 0` in the recession cone of the rows). The predictor's `δy` is first
+//! projected onto the admissible signs (a component that would need an infinite bound is
+//! dropped): on a problem that cannot be met it points along a certificate many iterations
+//! before the dual iterate does.
+//!
+//! When a stage factorization fails (rounding, once the duals of rows that cannot be met grow
+//! large, or values that no longer fit the stage structure), the run continues from the same
+//! iterate with the sparse LDLᵀ; the outcome's message says so.
 //!
 //! The iterates start from the solution of a regularized least-squares problem (weights D = 1)
 //! shifted into the interior (Mehrotra's rule). No warm start: like Clarabel, an interior point
@@ -188,8 +195,8 @@ impl QpBackend for RiccatiBackend {
         let mut result = run(state, solver, &settings, deadline);
         if let Err(why) = &result {
             if solver == Solver::Staged {
-                // The staged path could not handle these values (e.g. a dynamics row that is no
-                // longer an equality): solve the same problem with the sparse LDLᵀ.
+                // The sparse LDLᵀ the staged run hands over to failed too: one more try with
+                // it from the start.
                 details.message = Some(format!("staged solve fell back to sparse LDLᵀ: {why}"));
                 solver = Solver::Sparse;
                 result = run(state, solver, &settings, deadline);
@@ -198,7 +205,10 @@ impl QpBackend for RiccatiBackend {
         let n = state.problem.num_vars();
         let m = state.problem.num_constraints();
         let (status, x, y, iterations, message) = match result {
-            Ok(r) => (r.status, r.x, r.y, r.iterations, r.message),
+            Ok((r, used)) => {
+                solver = used;
+                (r.status, r.x, r.y, r.iterations, r.message)
+            }
             Err(why) => {
                 let (x, y, _) = no_iterate(QpStatus::NumericalError, n, m);
                 (QpStatus::NumericalError, x, y, 0, Some(why))
@@ -331,22 +341,85 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// Runs the interior point on the state's problem with the chosen Newton solver. `Err` only
-/// when the Newton solver itself cannot run (the caller may retry with the other one).
+/// One interior-point run on the state's problem from the initial point, with `solver` for the
+/// Newton systems; returns the result and the solver that finished it (the staged one hands
+/// over to the sparse LDLᵀ when a stage factorization fails, saying so in the message). `Err`
+/// only when no Newton solver can run (the caller may retry with the sparse one from the start).
 fn run(
     state: &mut State,
     solver: Solver,
     settings: &RiccatiSettings,
     deadline: Option<Instant>,
+) -> Result<(RunResult, Solver), String> {
+    let mut used = solver;
+    let mut note = None;
+    let mut result = iterate(state, solver, settings, deadline, &mut used, &mut note)?;
+    if let Some(note) = note {
+        result.message = Some(match result.message.take() {
+            Some(msg) => format!("{note}; {msg}"),
+            None => note,
+        });
+    }
+    Ok((result, used))
+}
+
+/// Factors the Newton matrix for weights `d`. When the staged factorization fails (a stage
+/// block loses definiteness to rounding once the duals of rows that cannot be met grow large,
+/// or the values no longer fit the stage structure), the run continues from the same iterate
+/// with the sparse LDLᵀ (built on first use) instead of starting over: `spare` holds its slot
+/// until then, `used` and `note` record the switch.
+fn factor_or_switch<'a>(
+    kkt: &mut Kkt<'a>,
+    spare: &mut Option<&'a mut Option<SparseKkt>>,
+    qp: &QpProblem,
+    d: &[f64],
+    iteration: u32,
+    used: &mut Solver,
+    note: &mut Option<String>,
+) -> Result<(), String> {
+    let why = match kkt.factor(qp, d) {
+        Ok(()) => return Ok(()),
+        Err(why) => why,
+    };
+    let Some(slot) = spare.take() else {
+        return Err(why);
+    };
+    if slot.is_none() {
+        *slot = Some(SparseKkt::new(qp)?);
+    }
+    *kkt = Kkt::Sparse(slot.as_mut().expect("the sparse solver was just built"));
+    *used = Solver::Sparse;
+    *note = Some(format!(
+        "the staged factorization failed at iteration {iteration} ({why}); continued with the sparse LDLᵀ"
+    ));
+    kkt.factor(qp, d)
+}
+
+/// The body of [`run`].
+fn iterate(
+    state: &mut State,
+    solver: Solver,
+    settings: &RiccatiSettings,
+    deadline: Option<Instant>,
+    used: &mut Solver,
+    switch_note: &mut Option<String>,
 ) -> Result<RunResult, String> {
     let qp = &state.problem;
     let (n, m) = (qp.num_vars(), qp.num_constraints());
     if solver == Solver::Sparse && state.sparse.is_none() {
         state.sparse = Some(SparseKkt::new(qp)?);
     }
-    let mut kkt = match solver {
-        Solver::Staged => Kkt::Staged(state.staged.as_mut().expect("staged solver exists")),
-        Solver::Sparse => Kkt::Sparse(state.sparse.as_mut().expect("sparse solver exists")),
+    // The staged path keeps the sparse solver's slot, to continue with it from the same iterate
+    // when a stage factorization fails (see `factor_or_switch`).
+    let (mut kkt, mut spare) = match solver {
+        Solver::Staged => (
+            Kkt::Staged(state.staged.as_mut().expect("staged solver exists")),
+            Some(&mut state.sparse),
+        ),
+        Solver::Sparse => (
+            Kkt::Sparse(state.sparse.as_mut().expect("sparse solver exists")),
+            None,
+        ),
     };
     let (l, u) = (qp.l(), qp.u());
     let rows: Vec<Row> = l
@@ -409,7 +482,7 @@ fn run(
             Row::Free => d[i] = FREE_ROW_D,
         }
     }
-    kkt.factor(qp, &d)?;
+    factor_or_switch(&mut kkt, &mut spare, qp, &d, 0, used, switch_note)?;
     let mut x = vec![0.0; n];
     let mut y = vec![0.0; m];
     kkt.solve(qp, &b1, &b2, &mut x, &mut y);
@@ -449,6 +522,7 @@ fn run(
         (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut tiny_steps = 0;
     let (no_x, no_ax) = (vec![0.0; n], vec![0.0; m]);
+    let mut cert = vec![0.0; m];
     for it in 0..settings.max_iter {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             let yc = combined_y(&rows, &ye, &lu, &ll);
@@ -529,7 +603,7 @@ fn run(
                 }
             };
         }
-        kkt.factor(qp, &d)?;
+        factor_or_switch(&mut kkt, &mut spare, qp, &d, it, used, switch_note)?;
 
         // Predictor (σ = 0), then corrector.
         for i in 0..m {
@@ -591,16 +665,15 @@ fn run(
                 // Infeasibility certificates along the predictor direction, and (primal) in
                 // the dual iterate itself, which grows along the certificate when the rows
                 // cannot be met.
-                let found = match certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings) {
-                    Some(status) => Some((status, (&dy, &dlu, &dll))),
-                    None => certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings)
-                        .filter(|s| *s == QpStatus::PrimalInfeasible)
-                        .map(|status| (status, (&ye, &lu, &ll))),
-                };
-                if let Some((status, (dy, dlu, dll))) = found {
+                let found = certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings, &mut cert)
+                    .or_else(|| {
+                        certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings, &mut cert)
+                            .filter(|s| *s == QpStatus::PrimalInfeasible)
+                    });
+                if let Some(status) = found {
                     let (xs, ys) = match status {
                         QpStatus::DualInfeasible => (dz.clone(), vec![0.0; m]),
-                        _ => (vec![0.0; n], combined_y(&rows, dy, dlu, dll)),
+                        _ => (vec![0.0; n], cert.clone()),
                     };
                     return Ok(RunResult {
                         status,
@@ -681,16 +754,22 @@ fn run(
 /// The multiplier of every row in this crate's convention: the equality multiplier, or
 /// `λ_u − λ_l`, or 0 for a free row.
 fn combined_y(rows: &[Row], ye: &[f64], lu: &[f64], ll: &[f64]) -> Vec<f64> {
-    rows.iter()
-        .enumerate()
-        .map(|(i, r)| match r {
+    let mut out = vec![0.0; rows.len()];
+    combined_y_into(rows, ye, lu, ll, &mut out);
+    out
+}
+
+/// [`combined_y`] into `out` (length m).
+fn combined_y_into(rows: &[Row], ye: &[f64], lu: &[f64], ll: &[f64], out: &mut [f64]) {
+    for (i, r) in rows.iter().enumerate() {
+        out[i] = match r {
             Row::Eq => ye[i],
             Row::Ineq { upper, lower } => {
                 (if *upper { lu[i] } else { 0.0 }) - (if *lower { ll[i] } else { 0.0 })
             }
             Row::Free => 0.0,
-        })
-        .collect()
+        };
+    }
 }
 
 /// Mehrotra's starting-point shift: make slacks and duals positive and balanced.
@@ -784,7 +863,9 @@ fn max_step(
     alpha
 }
 
-/// Checks the predictor direction for a primal or dual infeasibility certificate.
+/// Checks the predictor direction for a primal or dual infeasibility certificate. For a primal
+/// one, `cert` holds the certificate (the combined `δy`, projected onto the admissible signs)
+/// on return.
 #[allow(clippy::too_many_arguments)]
 fn certificate(
     qp: &QpProblem,
@@ -795,6 +876,7 @@ fn certificate(
     dlu: &[f64],
     dll: &[f64],
     settings: &RiccatiSettings,
+    cert: &mut [f64],
 ) -> Option<QpStatus> {
     let eps = settings.tol_infeas;
     let (l, u) = (qp.l(), qp.u());
@@ -818,34 +900,34 @@ fn certificate(
             }
         }
     }
-    // Primal infeasibility: δy with uᵀδy⁺ − lᵀδy⁻ < 0 and Aᵀδy ≈ 0.
+    // Primal infeasibility: δy with uᵀδy⁺ − lᵀδy⁻ < 0 and Aᵀδy ≈ 0. A component whose sign
+    // calls for an infinite bound is dropped (projected onto the cone of admissible signs)
+    // rather than disqualifying δy: the predictor direction of a problem that cannot be met
+    // points along a certificate long before the iterate does, but carries small components
+    // of either sign on rows far from their bounds. Whatever is left is checked in full below,
+    // so the projection cannot make a non-certificate pass.
+    combined_y_into(rows, dye, dlu, dll, cert);
     let mut support = 0.0;
     let mut ny = 0.0f64;
-    for (i, r) in rows.iter().enumerate() {
-        let v = match r {
-            Row::Eq => dye[i],
-            Row::Ineq { upper, lower } => {
-                (if *upper { dlu[i] } else { 0.0 }) - (if *lower { dll[i] } else { 0.0 })
+    for (i, v) in cert.iter_mut().enumerate() {
+        if *v > 0.0 {
+            if u[i].is_finite() {
+                support += u[i] * *v;
+            } else {
+                *v = 0.0;
             }
-            Row::Free => 0.0,
-        };
-        ny = ny.max(v.abs());
-        if v > 0.0 {
-            if !u[i].is_finite() {
-                return None;
+        } else if *v < 0.0 {
+            if l[i].is_finite() {
+                support += l[i] * *v;
+            } else {
+                *v = 0.0;
             }
-            support += u[i] * v;
-        } else if v < 0.0 {
-            if !l[i].is_finite() {
-                return None;
-            }
-            support += l[i] * v;
         }
+        ny = ny.max(v.abs());
     }
     if ny > 0.0 && support / ny < -eps {
-        let dyc = combined_y(rows, dye, dlu, dll);
         let mut aty = vec![0.0; dz.len()];
-        mul_t(qp.a(), &dyc, &mut aty);
+        mul_t(qp.a(), cert, &mut aty);
         if inf_norm(&aty) / ny <= eps {
             return Some(QpStatus::PrimalInfeasible);
         }
