@@ -241,3 +241,37 @@ fn staged_failure_continues_with_the_sparse_ldlt() {
         assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
     }
 }
+
+/// Ruiz equilibration changes the path, not the answer: with and without it the planner-shaped
+/// QPs solve to the same x and objective, and with it in fewer iterations in all.
+#[test]
+fn equilibration_cuts_iterations_not_the_answer() {
+    let (mut with, mut without) = (0, 0);
+    for seed in 0..8 {
+        let qp = planner_shaped_qp_staged(seed);
+        let eq = solve::<RiccatiBackend>(Default::default(), &qp);
+        let plain = solve::<RiccatiBackend>(
+            RiccatiSettings {
+                equilibrate_iter: 0,
+                ..Default::default()
+            },
+            &qp,
+        );
+        assert_eq!(eq.status, QpStatus::Solved, "seed {seed}: {:?}", eq.details);
+        assert_eq!(plain.status, QpStatus::Solved, "seed {seed}");
+        let kkt = qp.kkt_residuals(&eq.x, &eq.y).unwrap();
+        assert!(kkt.max() < 1e-7, "seed {seed}: {kkt:?}");
+        let xscale = 1.0 + plain.x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in eq.x.iter().zip(&plain.x) {
+            assert!((a - b).abs() < 1e-6 * xscale, "seed {seed}: x {a} vs {b}");
+        }
+        assert!(
+            (eq.objective - plain.objective).abs() < 1e-7 * (1.0 + plain.objective.abs()),
+            "seed {seed}"
+        );
+        with += eq.iterations;
+        without += plain.iterations;
+    }
+    println!("iterations: equilibrated {with}, plain {without}");
+    assert!(with < without, "equilibrated {with}, plain {without}");
+}

@@ -28,6 +28,10 @@
 //! large, or values that no longer fit the stage structure), the run continues from the same
 //! iterate with the sparse LDLᵀ; the outcome's message says so.
 //!
+//! Before each solve the values are equilibrated (Ruiz's scaling of variables and rows and a
+//! cost factor, `scaling.rs`); the iterations run on the scaled problem, the stopping tests
+//! measure the problem's own residuals, and the solution is scaled back.
+//!
 //! The iterates start from the solution of a regularized least-squares problem (weights D = 1)
 //! shifted into the interior (Mehrotra's rule). No warm start: like Clarabel, an interior point
 //! gains little from one.
@@ -35,6 +39,7 @@
 // Index loops over rows, stages and block entries read like the formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+mod scaling;
 mod sparse;
 mod staged;
 
@@ -46,6 +51,7 @@ use crate::backend::{check_warm_start, no_iterate};
 use crate::{
     BackendDetails, Capabilities, QpBackend, QpError, QpOutcome, QpProblem, QpStatus, QpUpdate,
 };
+use scaling::Scaling;
 use sparse::SparseKkt;
 use staged::StagedKkt;
 
@@ -64,6 +70,9 @@ pub struct RiccatiSettings {
     /// Use the Riccati recursion when the problem carries a staged description (default true;
     /// `false` always uses the sparse LDLᵀ, for comparisons).
     pub use_stages: bool,
+    /// Ruiz equilibration passes on the problem's values before each solve (default 10, as
+    /// Clarabel; 0 turns the scaling off). See `riccati/scaling.rs`.
+    pub equilibrate_iter: u32,
 }
 
 impl Default for RiccatiSettings {
@@ -74,6 +83,7 @@ impl Default for RiccatiSettings {
             tol_gap: 1e-8,
             tol_infeas: 1e-8,
             use_stages: true,
+            equilibrate_iter: 10,
         }
     }
 }
@@ -112,6 +122,8 @@ pub struct RiccatiBackend {
 
 struct State {
     problem: QpProblem,
+    /// The problem's values equilibrated (same pattern; what the iterations see).
+    scaled: QpProblem,
     sparse: Option<SparseKkt>,
     staged: Option<StagedKkt>,
 }
@@ -160,6 +172,7 @@ impl QpBackend for RiccatiBackend {
         };
         self.state = Some(State {
             problem: problem.clone(),
+            scaled: problem.clone(),
             sparse: None,
             staged,
         });
@@ -187,24 +200,30 @@ impl QpBackend for RiccatiBackend {
         let settings = self.settings.clone();
         let state = self.state.as_mut().ok_or(QpError::NotSetUp)?;
         let mut details = BackendDetails::default();
+        let scaling = if settings.equilibrate_iter > 0 {
+            Scaling::ruiz(&state.problem, settings.equilibrate_iter)
+        } else {
+            Scaling::identity(state.problem.num_vars(), state.problem.num_constraints())
+        };
+        scaling.apply(&state.problem, &mut state.scaled)?;
         let mut solver = if state.staged.is_some() {
             Solver::Staged
         } else {
             Solver::Sparse
         };
-        let mut result = run(state, solver, &settings, deadline);
+        let mut result = run(state, &scaling, solver, &settings, deadline);
         if let Err(why) = &result {
             if solver == Solver::Staged {
                 // The sparse LDLᵀ the staged run hands over to failed too: one more try with
                 // it from the start.
                 details.message = Some(format!("staged solve fell back to sparse LDLᵀ: {why}"));
                 solver = Solver::Sparse;
-                result = run(state, solver, &settings, deadline);
+                result = run(state, &scaling, solver, &settings, deadline);
             }
         }
         let n = state.problem.num_vars();
         let m = state.problem.num_constraints();
-        let (status, x, y, iterations, message) = match result {
+        let (status, mut x, mut y, iterations, message) = match result {
             Ok((r, used)) => {
                 solver = used;
                 (r.status, r.x, r.y, r.iterations, r.message)
@@ -214,6 +233,19 @@ impl QpBackend for RiccatiBackend {
                 (QpStatus::NumericalError, x, y, 0, Some(why))
             }
         };
+        // Back to the problem's own variables and multipliers: x = D x̃, y = E ỹ / c (a
+        // primal certificate's scale does not matter: E ỹ).
+        for (v, d) in x.iter_mut().zip(&scaling.d) {
+            *v *= d;
+        }
+        let y_factor = if status == QpStatus::PrimalInfeasible {
+            1.0
+        } else {
+            1.0 / scaling.c
+        };
+        for (v, e) in y.iter_mut().zip(&scaling.e) {
+            *v *= e * y_factor;
+        }
         if let Some(msg) = message {
             details.message = Some(match details.message.take() {
                 Some(prev) => format!("{prev}; {msg}"),
@@ -347,13 +379,16 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// only when no Newton solver can run (the caller may retry with the sparse one from the start).
 fn run(
     state: &mut State,
+    scaling: &Scaling,
     solver: Solver,
     settings: &RiccatiSettings,
     deadline: Option<Instant>,
 ) -> Result<(RunResult, Solver), String> {
     let mut used = solver;
     let mut note = None;
-    let mut result = iterate(state, solver, settings, deadline, &mut used, &mut note)?;
+    let mut result = iterate(
+        state, scaling, solver, settings, deadline, &mut used, &mut note,
+    )?;
     if let Some(note) = note {
         result.message = Some(match result.message.take() {
             Some(msg) => format!("{note}; {msg}"),
@@ -396,16 +431,27 @@ fn factor_or_switch<'a>(
 }
 
 /// The body of [`run`].
+#[allow(clippy::too_many_arguments)]
 fn iterate(
     state: &mut State,
+    scaling: &Scaling,
     solver: Solver,
     settings: &RiccatiSettings,
     deadline: Option<Instant>,
     used: &mut Solver,
     switch_note: &mut Option<String>,
 ) -> Result<RunResult, String> {
-    let qp = &state.problem;
+    // The iterations run on the equilibrated problem; the stopping tests measure the residuals
+    // of the problem itself (each scaled residual divided by its row's or variable's factor).
+    let qp = &state.scaled;
     let (n, m) = (qp.num_vars(), qp.num_constraints());
+    let inv_e: Vec<f64> = scaling.e.iter().map(|e| 1.0 / e).collect();
+    let inv_cd: Vec<f64> = scaling.d.iter().map(|d| 1.0 / (scaling.c * d)).collect();
+    let unscaled_norm = |v: &[f64], inv: &[f64]| {
+        v.iter()
+            .zip(inv)
+            .fold(0.0f64, |a, (v, f)| a.max((v * f).abs()))
+    };
     if solver == Solver::Sparse && state.sparse.is_none() {
         state.sparse = Some(SparseKkt::new(qp)?);
     }
@@ -449,11 +495,14 @@ fn iterate(
         return Ok(out_of_time(0, &vec![0.0; n], &vec![0.0; m]));
     }
 
-    // Data scales for the relative tolerances.
+    // Data scales for the relative tolerances (of the problem itself).
     let q = qp.q();
-    let bound_scale = l
+    let q_norm = unscaled_norm(q, &inv_cd);
+    let bound_scale = state
+        .problem
+        .l()
         .iter()
-        .chain(u)
+        .chain(state.problem.u())
         .filter(|v| v.is_finite())
         .fold(0.0f64, |a, v| a.max(v.abs()));
 
@@ -543,20 +592,20 @@ fn iterate(
             match rows[i] {
                 Row::Eq => {
                     ru[i] = ax[i] - l[i];
-                    pres = pres.max(ru[i].abs());
-                    viol = viol.max(ru[i].abs());
+                    pres = pres.max(ru[i].abs() * inv_e[i]);
+                    viol = viol.max(ru[i].abs() * inv_e[i]);
                 }
                 Row::Ineq { upper, lower } => {
                     if upper {
                         ru[i] = ax[i] + su[i] - u[i];
-                        pres = pres.max(ru[i].abs());
-                        viol = viol.max(ax[i] - u[i]);
+                        pres = pres.max(ru[i].abs() * inv_e[i]);
+                        viol = viol.max((ax[i] - u[i]) * inv_e[i]);
                         gap += su[i] * lu[i];
                     }
                     if lower {
                         rl[i] = ax[i] - sl[i] - l[i];
-                        pres = pres.max(rl[i].abs());
-                        viol = viol.max(l[i] - ax[i]);
+                        pres = pres.max(rl[i].abs() * inv_e[i]);
+                        viol = viol.max((l[i] - ax[i]) * inv_e[i]);
                         gap += sl[i] * ll[i];
                     }
                 }
@@ -568,14 +617,18 @@ fn iterate(
         } else {
             0.0
         };
-        let obj = 0.5 * dot(&x, &px) + dot(q, &x);
-        let dres = inf_norm(&rd);
-        let dscale = 1.0 + inf_norm(&px).max(inf_norm(q)).max(inf_norm(&aty));
-        let pscale = 1.0 + inf_norm(&ax).max(bound_scale);
+        // (the scaled objective and gap are c times the problem's)
+        let obj = (0.5 * dot(&x, &px) + dot(q, &x)) / scaling.c;
+        let dres = unscaled_norm(&rd, &inv_cd);
+        let dscale = 1.0
+            + unscaled_norm(&px, &inv_cd)
+                .max(q_norm)
+                .max(unscaled_norm(&aty, &inv_cd));
+        let pscale = 1.0 + unscaled_norm(&ax, &inv_e).max(bound_scale);
         if pres <= settings.tol_feas * pscale
             && viol <= settings.tol_feas * pscale
             && dres <= settings.tol_feas * dscale
-            && gap <= settings.tol_gap * (1.0 + obj.abs())
+            && gap / scaling.c <= settings.tol_gap * (1.0 + obj.abs())
         {
             return Ok(RunResult {
                 status: QpStatus::Solved,
