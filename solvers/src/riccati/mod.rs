@@ -570,15 +570,15 @@ fn iterate(
     let (mut dsu, mut dsl, mut dlu, mut dll) =
         (vec![0.0; m], vec![0.0; m], vec![0.0; m], vec![0.0; m]);
     let mut tiny_steps = 0;
-    let (no_x, no_ax) = (vec![0.0; n], vec![0.0; m]);
     let mut cert = vec![0.0; m];
+    let mut yc = vec![0.0; m];
     for it in 0..settings.max_iter {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             let yc = combined_y(&rows, &ye, &lu, &ll);
             return Ok(out_of_time(it, &x, &yc));
         }
         // Residuals.
-        let yc = combined_y(&rows, &ye, &lu, &ll);
+        combined_y_into(&rows, &ye, &lu, &ll, &mut yc);
         mul_sym(qp.p(), &x, &mut px);
         mul_t(qp.a(), &yc, &mut aty);
         mul(qp.a(), &x, &mut ax);
@@ -717,11 +717,15 @@ fn iterate(
             if pass == 0 {
                 // Infeasibility certificates along the predictor direction, and (primal) in
                 // the dual iterate itself, which grows along the certificate when the rows
-                // cannot be met.
+                // cannot be met. The iterate is this iteration's `yc`, whose signs are
+                // admissible and whose `Aᵀy` the residuals already computed.
                 let found = certificate(qp, &rows, &dz, &adz, &dy, &dlu, &dll, settings, &mut cert)
                     .or_else(|| {
-                        certificate(qp, &rows, &no_x, &no_ax, &ye, &lu, &ll, settings, &mut cert)
-                            .filter(|s| *s == QpStatus::PrimalInfeasible)
+                        proves_primal_infeasibility(qp, &yc, settings.tol_infeas, || inf_norm(&aty))
+                            .then(|| {
+                                cert.copy_from_slice(&yc);
+                                QpStatus::PrimalInfeasible
+                            })
                     });
                 if let Some(status) = found {
                     let (xs, ys) = match status {
@@ -960,30 +964,39 @@ fn certificate(
     // of either sign on rows far from their bounds. Whatever is left is checked in full below,
     // so the projection cannot make a non-certificate pass.
     combined_y_into(rows, dye, dlu, dll, cert);
+    for (i, v) in cert.iter_mut().enumerate() {
+        if (*v > 0.0 && !u[i].is_finite()) || (*v < 0.0 && !l[i].is_finite()) {
+            *v = 0.0;
+        }
+    }
+    let proves = proves_primal_infeasibility(qp, cert, eps, || {
+        let mut aty = vec![0.0; dz.len()];
+        mul_t(qp.a(), cert, &mut aty);
+        inf_norm(&aty)
+    });
+    proves.then_some(QpStatus::PrimalInfeasible)
+}
+
+/// Whether combined multipliers `y` with admissible signs (positive only on rows with a finite
+/// upper bound, negative only with a finite lower one) prove primal infeasibility: a negative
+/// support value `uᵀy⁺ + lᵀy⁻` and `Aᵀy ≈ 0`, both relative to `‖y‖∞`. `aty_norm` gives
+/// `‖Aᵀy‖∞`; it is called only when the support test passes.
+fn proves_primal_infeasibility(
+    qp: &QpProblem,
+    y: &[f64],
+    eps: f64,
+    aty_norm: impl FnOnce() -> f64,
+) -> bool {
+    let (l, u) = (qp.l(), qp.u());
     let mut support = 0.0;
     let mut ny = 0.0f64;
-    for (i, v) in cert.iter_mut().enumerate() {
-        if *v > 0.0 {
-            if u[i].is_finite() {
-                support += u[i] * *v;
-            } else {
-                *v = 0.0;
-            }
-        } else if *v < 0.0 {
-            if l[i].is_finite() {
-                support += l[i] * *v;
-            } else {
-                *v = 0.0;
-            }
+    for (i, &v) in y.iter().enumerate() {
+        if v > 0.0 {
+            support += u[i] * v;
+        } else if v < 0.0 {
+            support += l[i] * v;
         }
         ny = ny.max(v.abs());
     }
-    if ny > 0.0 && support / ny < -eps {
-        let mut aty = vec![0.0; dz.len()];
-        mul_t(qp.a(), cert, &mut aty);
-        if inf_norm(&aty) / ny <= eps {
-            return Some(QpStatus::PrimalInfeasible);
-        }
-    }
-    None
+    ny > 0.0 && support / ny < -eps && aty_norm() / ny <= eps
 }
