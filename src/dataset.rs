@@ -313,6 +313,9 @@ pub fn make_record(
         ..PlannerSettings::default()
     });
     let inflation = ps.inflation;
+    // Clarabel, not the planner's default backend: the shipped model's dataset was made with it,
+    // and a seed must keep giving the same records (the SQP is non-convex, so another backend's
+    // rounding can end in another local optimum).
     let mut planner = crate::Planner::new(
         cell.robot.clone(),
         pick.env.clone(),

@@ -29,7 +29,8 @@
 //! - this crate: the application on top — the CLI, `bomp bench`, datasets and training,
 //!   perception, the picking loop, pictures and scene generation;
 //! - [`bomp_robots`]: the `Robot` seam, URDF chains, the UR5 and its closed-form IK;
-//! - [`bomp_solvers`]: the `QpBackend` seam with Clarabel (default) and OSQP (feature `osqp`);
+//! - [`bomp_solvers`]: the `QpBackend` seam with the Riccati interior point (the
+//!   planner's default), Clarabel and OSQP (feature `osqp`);
 //! - [`bomp_environments`]: the `CollisionEnv` seam, capsule height maps and mesh scenes.
 //!
 //! Units are SI (m, rad, s); the world frame is the robot's `base_link` frame, z up; quaternions

@@ -24,13 +24,15 @@ use crate::{
 /// The QP backend a [`ScenePlanner`] plans with.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BackendKind {
-    /// Clarabel (interior point, pure Rust; the default).
-    #[default]
+    /// Clarabel (interior point, pure Rust): the default until 2026-12-25; still what
+    /// `bomp dataset generate` plans with, so that a seed keeps giving the same records.
     Clarabel,
     /// OSQP (ADMM; needs the `osqp` cargo feature).
     Osqp,
     /// The Riccati interior point ([`bomp_solvers::RiccatiBackend`]): the planner's QP solved
-    /// stage by stage.
+    /// stage by stage. The default: on whole bin-picking plans it is faster than Clarabel at the
+    /// same exact-geometry success (`docs/results/riccati/`).
+    #[default]
     Riccati,
 }
 
@@ -107,7 +109,7 @@ pub fn parse_jacobians(what: &str, s: &str) -> Result<JacobianMode, BompError> {
 /// What to plan with: the choices `bomp plan` offers as flags, with its defaults.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PlanOptions {
-    /// The QP backend (default: Clarabel).
+    /// The QP backend (default: the Riccati interior point).
     pub backend: BackendKind,
     /// The duration search (default: first feasible, the paper's BOMP).
     pub mode: SearchMode,

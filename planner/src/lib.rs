@@ -27,7 +27,8 @@
 //!
 //! ## Crates
 //! - [`bomp_robots`]: the `Robot` seam, URDF chains, the UR5 and its closed-form IK;
-//! - [`bomp_solvers`]: the `QpBackend` seam with Clarabel (default) and OSQP (feature `osqp`);
+//! - [`bomp_solvers`]: the `QpBackend` seam with the Riccati interior point (the
+//!   planner's default), Clarabel and OSQP (feature `osqp`);
 //! - [`bomp_environments`]: the `CollisionEnv` seam, capsule height maps and mesh scenes
 //!   (without its `sim` feature: no rapier).
 //!

@@ -90,7 +90,7 @@ class Planner:
     def __init__(
         self,
         workcell: Optional[Workcell] = None,
-        backend: str = "clarabel",
+        backend: str = "riccati",
         mode: str = "first-feasible",
         warm_start: str = "learned",
         model: Optional[_Path] = None,

@@ -663,12 +663,12 @@ struct Planner {
 
 #[pymethods]
 impl Planner {
-    /// `backend`: `"clarabel"` | `"riccati"` | `"osqp"`; `mode`: `"first-feasible"` (the paper's BOMP) |
-    /// `"optimal"`; `warm_start`: `"learned"` (the shipped model) | `"learned-nh"` |
+    /// `backend`: `"riccati"` (the default) | `"clarabel"` | `"osqp"`; `mode`:
+    /// `"first-feasible"` (the paper's BOMP) | `"optimal"`; `warm_start`: `"learned"` (the shipped model) | `"learned-nh"` |
     /// `"linear"` | `"ruckig"`; `model`: a model file for the learned starts; `box_model`:
     /// `"cuboid"` | `"capsules"`; `jacobians`: `"analytic"` | `"finite-difference"`.
     #[new]
-    #[pyo3(signature = (workcell=None, backend="clarabel", mode="first-feasible", warm_start="learned", model=None, box_model="cuboid", jacobians="analytic"))]
+    #[pyo3(signature = (workcell=None, backend="riccati", mode="first-feasible", warm_start="learned", model=None, box_model="cuboid", jacobians="analytic"))]
     fn new(
         workcell: Option<&Workcell>,
         backend: &str,

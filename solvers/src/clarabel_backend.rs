@@ -1,4 +1,4 @@
-//! [`ClarabelBackend`]: the default backend, an interior-point solver (pure Rust).
+//! [`ClarabelBackend`]: a general-purpose interior-point solver (pure Rust).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::{Duration, Instant};
@@ -178,7 +178,7 @@ impl ClarabelSettings {
     }
 }
 
-/// The default QP backend: [Clarabel](https://clarabel.org), an interior-point solver.
+/// A general-purpose QP backend: [Clarabel](https://clarabel.org), an interior-point solver.
 ///
 /// Supports in-place value updates; has no warm start (interior-point methods start from their
 /// own central point), so [`QpBackend::warm_start`] checks its arguments and does nothing.

@@ -36,11 +36,13 @@
 //!
 //! ## Backends
 //!
-//! - [`ClarabelBackend`] (default): interior point, pure Rust; in-place updates; no warm start.
+//! - [`ClarabelBackend`]: interior point, pure Rust; in-place updates; no warm start. The
+//!   general-purpose choice (the bin planner's default until it was measured slower on whole
+//!   plans than [`RiccatiBackend`]).
 //! - `OsqpBackend` (cargo feature `osqp`; building it needs `cmake`): ADMM; warm start and
 //!   in-place updates; deterministic settings.
-//! - [`RiccatiBackend`]: a primal-dual interior point (Mehrotra) written here, pure Rust on
-//!   faer. For a problem with a [`StageStructure`] its Newton systems are solved stage by stage
+//! - [`RiccatiBackend`] (the bin planner's default): a primal-dual interior point (Mehrotra)
+//!   written here, pure Rust on faer. For a problem with a [`StageStructure`] its Newton systems are solved stage by stage
 //!   (Riccati recursions per independent channel, a faer Cholesky of the Schur complement of the
 //!   rows that couple channels or stages); otherwise by a faer sparse LDLᵀ of the KKT matrix.
 //!

@@ -72,7 +72,7 @@ pub(super) fn run(args: DemoArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         Planner::new(
             cell.robot.clone(),
             pick.env,
-            bomp_solvers::ClarabelBackend::new(crate::planner_clarabel_settings()),
+            bomp_solvers::RiccatiBackend::new(crate::planner_riccati_settings()),
         )
         .with_settings(kind.planner_settings(crate::PlannerSettings::default())),
     );

@@ -398,7 +398,7 @@ pub struct MoveItBenchArgs {
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
     /// QP backend.
-    #[arg(long, value_enum, default_value_t = BackendArg::Clarabel)]
+    #[arg(long, value_enum, default_value_t = BackendArg::Riccati)]
     pub backend: BackendArg,
     /// Time search.
     #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]

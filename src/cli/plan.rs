@@ -10,11 +10,11 @@ use crate::{BompError, JacobianMode, PlanStatus, SearchMode};
 /// The QP backend to plan with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum BackendArg {
-    /// Clarabel (interior point, pure Rust; the default).
+    /// Clarabel (interior point, pure Rust).
     Clarabel,
     /// OSQP (ADMM, warm-started; needs the `osqp` cargo feature).
     Osqp,
-    /// The Riccati interior point (the planner's QP solved stage by stage).
+    /// The Riccati interior point (the planner's QP solved stage by stage; the default).
     Riccati,
 }
 
@@ -54,7 +54,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// QP backend.
-    #[arg(long, value_enum, default_value_t = BackendArg::Clarabel)]
+    #[arg(long, value_enum, default_value_t = BackendArg::Riccati)]
     pub backend: BackendArg,
     /// Time search: stop at the first feasible duration, or bisect to the optimum.
     #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]
