@@ -1,7 +1,7 @@
 //! The capsule height-map environment: broad phase vs brute force, the move-up rule, directions,
 //! padding and carving.
 
-mod common;
+use crate::common;
 
 use bomp_environments::geometry::capsule_capsule_distance;
 use bomp_environments::{

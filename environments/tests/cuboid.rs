@@ -3,7 +3,7 @@
 //! against finite differences, the culled height-map query against brute force, every-obstacle
 //! contacts, the mesh scene, degenerate inputs and buffer reuse.
 
-mod common;
+use crate::common;
 
 use bomp_environments::{
     Bin, BoxColumnQuery, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, CollisionEnv,

@@ -1,7 +1,7 @@
 //! Depth images: rendering known boxes, depth → height map against the exact map, invalid pixels,
 //! bad input, 16-bit millimetre PNGs.
 
-mod common;
+use crate::common;
 
 use bomp_environments::{
     read_depth_png_mm, render_depth, write_depth_png_mm, Bin, BoxObject, Camera, DepthSettings,

@@ -1,7 +1,7 @@
 //! The closed-form kernels against parry: segment–segment closest points, capsule–capsule signed
 //! distance, and the move-up distance against its definition.
 
-mod common;
+use crate::common;
 
 use bomp_environments::geometry::{
     capsule_capsule_distance, closest_point_on_segment, closest_points_segment_segment,

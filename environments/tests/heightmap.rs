@@ -1,6 +1,6 @@
 //! Height maps: JSON format and validation, max-pooling, height maps of boxes.
 
-mod common;
+use crate::common;
 
 use bomp_environments::{Bin, BoxObject, EnvError, GridSpec, HeightMap, HeightMapJson};
 use nalgebra::{Point3, UnitQuaternion, Vector3};

@@ -1,7 +1,7 @@
 //! Mesh and primitive scenes: BVH vs brute force, analytic distances, OBJ/STL and the primitive
 //! list format.
 
-mod common;
+use crate::common;
 
 use bomp_environments::{
     parse_obj, parse_stl, Bin, BoxObject, CollisionEnv, EnvError, MeshSceneEnv, SceneObject,
