@@ -458,10 +458,12 @@ fn iterate(
     // The staged path keeps the sparse solver's slot, to continue with it from the same iterate
     // when a stage factorization fails (see `factor_or_switch`).
     let (mut kkt, mut spare) = match solver {
-        Solver::Staged => (
-            Kkt::Staged(state.staged.as_mut().expect("staged solver exists")),
-            Some(&mut state.sparse),
-        ),
+        Solver::Staged => {
+            let staged = state.staged.as_mut().expect("staged solver exists");
+            // (a new run: the values may have changed since the last one)
+            staged.values_changed();
+            (Kkt::Staged(staged), Some(&mut state.sparse))
+        }
         Solver::Sparse => (
             Kkt::Sparse(state.sparse.as_mut().expect("sparse solver exists")),
             None,

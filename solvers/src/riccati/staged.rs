@@ -138,6 +138,12 @@ pub(crate) struct StagedKkt {
     /// stage block (states first).
     p_entries: Vec<(usize, usize, usize, usize, usize)>,
 
+    // --- per run: these depend on the bounds and A only, not on the row weights ---
+    /// Whether `role`, `coupling`, `fixed0`, `local_rows`, `own` and the channels' dynamics
+    /// matrices are those of the current values (set by the first factorization of a run,
+    /// cleared by [`StagedKkt::values_changed`]).
+    prepared: bool,
+
     // --- per factorization ---
     /// Row weights σ = 1/D of the local inequality rows (0 elsewhere).
     sigma: Vec<f64>,
@@ -362,6 +368,7 @@ impl StagedKkt {
             entry_stage,
             p_entries,
             sigma: vec![0.0; m],
+            prepared: false,
             role: vec![RowRole::Free; m],
             coupling: Vec::new(),
             schur: None,
@@ -373,11 +380,24 @@ impl StagedKkt {
         })
     }
 
+    /// Marks the problem's values (bounds, A, P) as changed: the next factorization classifies
+    /// the rows and loads the dynamics again. Every interior-point run starts with it; within a
+    /// run only the row weights change, and the roles and dynamics are kept.
+    pub(crate) fn values_changed(&mut self) {
+        self.prepared = false;
+    }
+
     /// Factors the Newton matrix for row weights `d` (0: equality, large: free).
     pub(crate) fn factor(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
-        self.classify(qp, d)?;
         let av = &qp.a().nzval;
-        self.load_dynamics(av)?;
+        if !self.prepared {
+            self.classify(qp)?;
+            self.load_dynamics(av)?;
+            self.prepared = true;
+        }
+        for &row in &self.local_rows {
+            self.sigma[row] = 1.0 / d[row];
+        }
         self.load_hessians(qp);
         let horizon = self.horizon;
         let fixed0 = &mut self.fixed0_mask;
@@ -390,11 +410,11 @@ impl StagedKkt {
         self.factor_schur(av, d)
     }
 
-    /// Row roles for this factorization: dynamics, initial-state fixings, local rows (with
-    /// their weights σ = 1/D) and coupling rows.
-    fn classify(&mut self, qp: &QpProblem, d: &[f64]) -> Result<(), String> {
+    /// Row roles for these values: dynamics, initial-state fixings, local rows and coupling
+    /// rows (the local rows' weights σ are set by each factorization).
+    fn classify(&mut self, qp: &QpProblem) -> Result<(), String> {
         let (l, u) = (qp.l(), qp.u());
-        let m = d.len();
+        let m = l.len();
         let av = &qp.a().nzval;
         self.fixed0.iter_mut().for_each(|f| *f = None);
         self.coupling.clear();
@@ -427,7 +447,6 @@ impl StagedKkt {
                         _ => RowRole::Coupling,
                     }
                 } else {
-                    self.sigma[row] = 1.0 / d[row];
                     self.local_rows.push(row);
                     RowRole::Local
                 }
