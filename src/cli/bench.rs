@@ -50,7 +50,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub learned_round_improvement: Option<f64>,
     /// QP backend of the bomp rows.
-    #[arg(long, value_enum, default_value_t = super::plan::BackendArg::Riccati)]
+    #[arg(long, value_enum, default_value_t)]
     pub backend: super::plan::BackendArg,
     #[command(flatten)]
     workcell: WorkcellArg,

@@ -398,7 +398,7 @@ pub struct MoveItBenchArgs {
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
     /// QP backend.
-    #[arg(long, value_enum, default_value_t = BackendArg::Riccati)]
+    #[arg(long, value_enum, default_value_t)]
     pub backend: BackendArg,
     /// Time search.
     #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]

@@ -18,6 +18,17 @@ pub enum BackendArg {
     Riccati,
 }
 
+/// The library's default ([`BackendKind::default`]): every command's `--backend` defaults to it.
+impl Default for BackendArg {
+    fn default() -> Self {
+        match BackendKind::default() {
+            BackendKind::Clarabel => BackendArg::Clarabel,
+            BackendKind::Osqp => BackendArg::Osqp,
+            BackendKind::Riccati => BackendArg::Riccati,
+        }
+    }
+}
+
 impl From<BackendArg> for BackendKind {
     fn from(b: BackendArg) -> Self {
         match b {
@@ -54,7 +65,7 @@ pub struct PlanArgs {
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// QP backend.
-    #[arg(long, value_enum, default_value_t = BackendArg::Riccati)]
+    #[arg(long, value_enum, default_value_t)]
     pub backend: BackendArg,
     /// Time search: stop at the first feasible duration, or bisect to the optimum.
     #[arg(long, value_enum, default_value_t = ModeArg::FirstFeasible)]
@@ -334,4 +345,24 @@ pub(super) fn run(args: PlanArgs, out: &mut dyn std::io::Write) -> Result<(), Bo
         });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The command line's default backend is the library's, and it survives the round trip.
+    #[test]
+    fn the_default_backend_is_the_librarys() {
+        assert_eq!(
+            BackendKind::from(BackendArg::default()),
+            BackendKind::default()
+        );
+        for b in [BackendArg::Clarabel, BackendArg::Osqp, BackendArg::Riccati] {
+            assert_eq!(
+                BackendKind::from(b) == BackendKind::default(),
+                b == BackendArg::default()
+            );
+        }
+    }
 }
