@@ -310,6 +310,68 @@ fn dense_check_shortcuts_equal_the_full_check() {
     assert!(accepted >= 4 && rejected >= 12, "{accepted} / {rejected}");
 }
 
+/// `dense_accepts` gives the full check's verdict where it is closest: along a random
+/// perturbation of each fixture plan, bisected to where the dense check's worst margin crosses
+/// zero, the trajectory just before the crossing (worst margin ≥ 0, within a hair) must be
+/// accepted and the one just after it rejected. There a single sample (or a few) decides; a skip
+/// that let the shapes move farther than the pairs' room would pass over it.
+#[test]
+fn dense_accepts_agrees_with_the_full_check_where_the_margin_crosses_zero() {
+    let cell = cell();
+    let settings = PlannerSettings::default();
+    let mut rng = bomp_environments::SplitMix64(47);
+    let mut crossings = 0;
+    for (pick, problem, planned) in fixture_plans(&cell) {
+        let model = CollisionModel::for_problem(&cell.robot, &pick.env, &problem, &settings)
+            .with_start(problem.start())
+            .unwrap();
+        let zeros = vec![0.0; planned.dof];
+        for _ in 0..3 {
+            // (past the lift: the start contacts' tolerance would decide at the first samples,
+            // which are judged by the plain query)
+            let dir: Vec<f64> = (0..planned.j.len())
+                .map(|k| {
+                    let d = rng.next_f64() - 0.5;
+                    if k / planned.dof >= 4 {
+                        d
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let at = |s: f64| {
+                let j = planned.j.iter().zip(&dir).map(|(x, d)| x + s * d).collect();
+                bomp::Trajectory::from_jerk(problem.start(), &zeros, &zeros, j, planned.t_step)
+            };
+            let margin = |s: f64| model.dense_check(&at(s), 100, 1e-3).unwrap().min_margin;
+            let (mut lo, mut hi) = (0.0, 200.0);
+            if !(margin(lo) >= 0.0 && margin(hi) < 0.0) {
+                continue;
+            }
+            for _ in 0..22 {
+                let mid = 0.5 * (lo + hi);
+                if margin(mid) >= 0.0 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            assert!(
+                model.dense_accepts(&at(lo), 100, 1e-3).unwrap(),
+                "at {lo} (margin {})",
+                margin(lo)
+            );
+            assert!(
+                !model.dense_accepts(&at(hi), 100, 1e-3).unwrap(),
+                "at {hi} (margin {})",
+                margin(hi)
+            );
+            crossings += 1;
+        }
+    }
+    assert!(crossings >= 4, "{crossings} crossings");
+}
+
 /// `dense_accepts` judges each sample as the full check does, also at the edge: trajectories
 /// that rest at one configuration (every sample the same) taken along a planned motion and
 /// nudged by up to a few millimetres, so that many of them have their worst margin within a few

@@ -1118,6 +1118,69 @@ impl CollisionEnv for CapsuleHeightMapEnv {
         (best.index != usize::MAX).then(|| self.finish(&best, &a, &b, radius_sum))
     }
 
+    /// The bound of the trait's docs, sharpened by the move-up rule's geometry. The rule applies
+    /// to a column only while its axis is within the column radius `rc` of the query's core,
+    /// that is at a plain distance `≤ −r` (`r` the query's own rounding radius): above that the
+    /// distance is the plain one, 1-Lipschitz. Under the rule the distance is `−δ` with
+    /// `δ = max(0, top − m)` and `m` the lowest point of the query's core rounded by `R = r + rc`
+    /// on the column's line. For a box, `m` after the motion is at least the present core's
+    /// lowest point within `R + eps` of that line ([`BoxColumnQuery::lowest_on_line`]); for a
+    /// capsule, at least its axis' lowest point less `R + eps`. Off the rule a box's plain
+    /// distance is above `−r` (its axis is farther than `rc`); a capsule's is bounded by the
+    /// Lipschitz term only.
+    fn distance_floor(
+        &self,
+        shape: &QueryShape,
+        pair: Option<&Contact>,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        // (a nanometre of slack for the rounding of `plain = d_axis − rc − r`)
+        const SLACK: f64 = 1e-9;
+        let r = match shape {
+            QueryShape::Capsule(c) => c.radius,
+            QueryShape::Cuboid(b) => b.radius,
+        };
+        let lipschitz = pair.map_or(reach, |c| c.plain) - eps;
+        if !lipschitz.is_finite() || !(eps >= 0.0) {
+            return f64::NEG_INFINITY;
+        }
+        if lipschitz > -r + SLACK {
+            return lipschitz;
+        }
+        let Some(c) = pair else {
+            return f64::NEG_INFINITY;
+        };
+        let Some(&top) = self.by_rows.tops.get(c.obstacle) else {
+            return f64::NEG_INFINITY;
+        };
+        let big_r = r + self.radius;
+        let floor = match shape {
+            QueryShape::Capsule(cap) => {
+                let low = cap.segment.a.z.min(cap.segment.b.z);
+                lipschitz.min((low - eps - big_r - top).min(0.0))
+            }
+            QueryShape::Cuboid(b) => {
+                // The moved core is within `eps` of the present one, so where its `big_r`
+                // rounding meets the line the present core's `big_r + eps` rounding does: the
+                // bottom on the line can only be higher than this one's.
+                let (row, col) = (c.obstacle / self.cols, c.obstacle % self.cols);
+                let (cx, cy) = self.center(row, col);
+                let off_rule = lipschitz.max(-r - SLACK);
+                match BoxColumnQuery::new(b).lowest_on_line(cx, cy, big_r + eps) {
+                    // (the line stays farther than `rc + eps` from the core: no move-up)
+                    None => off_rule,
+                    Some(m) => off_rule.min((m - top).min(0.0) - SLACK),
+                }
+            }
+        };
+        if floor.is_nan() {
+            f64::NEG_INFINITY
+        } else {
+            floor
+        }
+    }
+
     fn name(&self) -> &str {
         &self.name
     }

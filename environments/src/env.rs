@@ -80,6 +80,34 @@ pub trait CollisionEnv: Send + Sync {
         }
     }
 
+    /// A lower bound (m) of one pair's `distance` after `shape` moves so that none of its points
+    /// travels farther than `eps` (m): for `pair = Some(c)`, a contact that
+    /// [`CollisionEnv::contacts`] returned for `shape` with `max_distance = reach`; for `None`,
+    /// any obstacle that query did not return (its plain distance was at least `reach`).
+    /// `f64::NEG_INFINITY` when nothing can be said. It is non-increasing in `eps`.
+    ///
+    /// The planner's dense verification uses it for conservative advancement (samples whose
+    /// every pair is certainly accepted are skipped), so an override must be a true bound. The
+    /// default relies on the contract of `contacts` alone: plain distances are signed distances
+    /// (1-Lipschitz in the shape's motion), and a rule that replaces them, such as the height
+    /// map's move-up, applies only to a negative plain distance; it answers for pairs that stay
+    /// at a non-negative plain distance.
+    fn distance_floor(
+        &self,
+        shape: &QueryShape,
+        pair: Option<&Contact>,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        let _ = shape;
+        let low = pair.map_or(reach, |c| c.plain) - eps;
+        if low >= 0.0 {
+            low
+        } else {
+            f64::NEG_INFINITY
+        }
+    }
+
     /// Human name for reports.
     fn name(&self) -> &str;
 }
@@ -93,6 +121,15 @@ impl<T: CollisionEnv + ?Sized> CollisionEnv for &T {
     }
     fn clearances(&self, capsules: &[Capsule], max_distance: f64, out: &mut [Option<Clearance>]) {
         (**self).clearances(capsules, max_distance, out)
+    }
+    fn distance_floor(
+        &self,
+        shape: &QueryShape,
+        pair: Option<&Contact>,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        (**self).distance_floor(shape, pair, reach, eps)
     }
     fn name(&self) -> &str {
         (**self).name()
@@ -109,6 +146,15 @@ impl<T: CollisionEnv + ?Sized> CollisionEnv for Box<T> {
     fn clearances(&self, capsules: &[Capsule], max_distance: f64, out: &mut [Option<Clearance>]) {
         (**self).clearances(capsules, max_distance, out)
     }
+    fn distance_floor(
+        &self,
+        shape: &QueryShape,
+        pair: Option<&Contact>,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        (**self).distance_floor(shape, pair, reach, eps)
+    }
     fn name(&self) -> &str {
         (**self).name()
     }
@@ -123,6 +169,15 @@ impl<T: CollisionEnv + ?Sized> CollisionEnv for std::sync::Arc<T> {
     }
     fn clearances(&self, capsules: &[Capsule], max_distance: f64, out: &mut [Option<Clearance>]) {
         (**self).clearances(capsules, max_distance, out)
+    }
+    fn distance_floor(
+        &self,
+        shape: &QueryShape,
+        pair: Option<&Contact>,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        (**self).distance_floor(shape, pair, reach, eps)
     }
     fn name(&self) -> &str {
         (**self).name()

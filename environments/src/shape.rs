@@ -553,6 +553,24 @@ impl BoxColumnQuery {
         sum.sqrt()
     }
 
+    /// The lowest world `z` at which the vertical line through `(cx, cy)` comes within
+    /// `big_r` (m) of the core box — the bottom of the box rounded by `big_r` on that line, as
+    /// the move-up rule of [`Self::column`] measures it — or `None` when the line stays farther.
+    pub fn lowest_on_line(&self, cx: f64, cy: f64, big_r: f64) -> Option<f64> {
+        if !(cx.is_finite() && cy.is_finite() && big_r >= 0.0) {
+            return None;
+        }
+        let p0 = self.line_origin(cx, cy);
+        let mut bp = [0.0; 6];
+        let n = self.breakpoints(&p0, &mut bp);
+        let z_star = self.argmin(&p0, &bp, n);
+        let r2 = big_r * big_r;
+        if !(g_at(&p0, &self.u, &self.h, z_star) <= r2) {
+            return None;
+        }
+        Some(self.lowest_within(&p0, &bp, n, r2, z_star))
+    }
+
     /// Box-frame origin of the vertical line through `(cx, cy)`.
     #[inline]
     fn line_origin(&self, cx: f64, cy: f64) -> Vector3<f64> {

@@ -8,10 +8,12 @@ use bomp_environments::{
     Bin, BoxObject, CapsuleHeightMapEnv, CapsuleModelSettings, CarveMode, Clearance, CollisionEnv,
     ColumnRadius, GridSpec, HeightMap,
 };
-use nalgebra::{Point3, Vector3};
+use bomp_environments::{OrientedBox, QueryShape};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use ndarray::Array2;
 use parry3d_f64::shape::Capsule;
 use proptest::prelude::*;
+use std::cell::Cell;
 
 fn random_map(rows: usize, cols: usize, dx: f64, dy: f64, seed: u64) -> HeightMap {
     let mut rng = common::Rng(seed);
@@ -549,5 +551,143 @@ fn culled_equals_brute_force_sweep_with_coverage() {
     assert!(
         hits > 300 && move_ups > 300 && misses > 300,
         "hits {hits} move-ups {move_ups} misses {misses}"
+    );
+}
+
+/// A rigid motion of `shape` about `centre` (rotation `axis·angle`, then translation `shift`),
+/// shrunk until no point of the shape moves farther than `eps`; the moved shape.
+fn moved_within(
+    shape: &QueryShape,
+    centre: Point3<f64>,
+    axis: Vector3<f64>,
+    angle: f64,
+    shift: Vector3<f64>,
+    eps: f64,
+) -> QueryShape {
+    let (mut angle, mut shift) = (angle, shift);
+    loop {
+        let rot = UnitQuaternion::from_scaled_axis(axis.normalize() * angle);
+        let motion =
+            Translation3::from(centre.coords + shift) * rot * Translation3::from(-centre.coords);
+        let turn = 2.0 * (angle * 0.5).sin().abs();
+        let (moved, displacement) = match shape {
+            QueryShape::Capsule(c) => {
+                let (a, b) = (motion * c.segment.a, motion * c.segment.b);
+                let d = (a - c.segment.a).norm().max((b - c.segment.b).norm()) + c.radius * turn;
+                (QueryShape::Capsule(Capsule::new(a, b, c.radius)), d)
+            }
+            QueryShape::Cuboid(b) => {
+                let nb = OrientedBox::new(motion * b.pose, b.half_extents, b.radius).unwrap();
+                let d = b
+                    .corners()
+                    .iter()
+                    .zip(nb.corners().iter())
+                    .map(|(x, y)| (y - x).norm())
+                    .fold(0.0, f64::max)
+                    + b.radius * turn;
+                (QueryShape::Cuboid(nb), d)
+            }
+        };
+        if displacement <= eps {
+            return moved;
+        }
+        angle *= 0.7;
+        shift *= 0.7;
+    }
+}
+
+/// `distance_floor` is a true lower bound: after a random rigid motion that moves no point of
+/// the query farther than `eps`, every obstacle's distance (the move-up rule included) is at
+/// least the floor of its contact at the start, or of "not returned" for the others. Boxes and
+/// capsules among and inside the columns, resting on them, tilted; motions that carry a column
+/// axis into or out of the move-up rule. The bound is also required to say something: finite
+/// for most pairs under the move-up rule, and within 5 mm of the distance after the motion for
+/// many.
+#[test]
+fn the_distance_floor_bounds_every_nearby_motion() {
+    let (checked, move_up_finite, move_up, tight) =
+        (Cell::new(0), Cell::new(0), Cell::new(0), Cell::new(0));
+    let strategy = (
+        (any::<u64>(), 0.1..0.9f64, 0.1..0.9f64, -0.75..-0.3f64),
+        (
+            (0.005..0.12f64, 0.005..0.12f64, 0.005..0.08f64),
+            0.0..0.02f64,
+        ),
+        ((-0.4..0.4f64, -0.4..0.4f64, -3.2..3.2f64), any::<bool>()),
+        (prop_oneof![0.0..0.03f64, Just(1e-6)], 0.0..0.03f64),
+        ((-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64), 0.0..0.5f64),
+        (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64),
+    );
+    proptest::test_runner::TestRunner::new(common::config(
+        768,
+        0xB0_0F,
+        regressions!("capsule_env"),
+    ))
+    .run(
+        &strategy,
+        |((seed, fx, fy, z), (h, radius), (tilt, is_box), (reach, eps), (axis, angle), shift)| {
+            let map = random_map(14, 16, 0.02, 0.025, seed);
+            let env =
+                CapsuleHeightMapEnv::new(map.clone(), &CapsuleModelSettings::default()).unwrap();
+            let [x0, y0] = map.origin();
+            let centre = Point3::new(x0 + 14.0 * 0.02 * fx, y0 + 16.0 * 0.025 * fy, z);
+            let rot = UnitQuaternion::from_euler_angles(tilt.0, tilt.1, tilt.2);
+            let shape = if is_box {
+                let pose = Isometry3::from_parts(Translation3::from(centre.coords), rot);
+                QueryShape::Cuboid(
+                    OrientedBox::new(pose, Vector3::new(h.0, h.1, h.2), radius).unwrap(),
+                )
+            } else {
+                let half = rot * Vector3::new(h.0, 0.0, 0.0);
+                QueryShape::Capsule(Capsule::new(centre - half, centre + half, radius + 0.005))
+            };
+            let axis = Vector3::new(axis.0, axis.1, axis.2 + 1e-3);
+            let shift = Vector3::new(shift.0, shift.1, shift.2) * eps;
+            let moved = moved_within(&shape, centre, axis, angle, shift, eps);
+            let (mut before, mut after) = (Vec::new(), Vec::new());
+            env.contacts(&shape, reach, &mut before);
+            env.contacts(&moved, f64::INFINITY, &mut after);
+            let unreturned = env.distance_floor(&shape, None, reach, eps);
+            for c in &after {
+                let start = before.iter().find(|b| b.obstacle == c.obstacle);
+                let floor = match start {
+                    Some(b) => env.distance_floor(&shape, Some(b), reach, eps),
+                    None => unreturned,
+                };
+                prop_assert!(
+                    c.distance >= floor - 1e-9,
+                    "obstacle {}: {} after the motion, floor {} (start: {:?})",
+                    c.obstacle,
+                    c.distance,
+                    floor,
+                    start
+                );
+                checked.set(checked.get() + 1);
+                if start.is_some_and(|b| b.move_up) {
+                    move_up.set(move_up.get() + 1);
+                    if floor.is_finite() {
+                        move_up_finite.set(move_up_finite.get() + 1);
+                    }
+                }
+                if c.distance - floor < 0.005 {
+                    tight.set(tight.get() + 1);
+                }
+            }
+            Ok(())
+        },
+    )
+    .unwrap();
+    let (checked, move_up, move_up_finite, tight) = (
+        checked.get(),
+        move_up.get(),
+        move_up_finite.get(),
+        tight.get(),
+    );
+    eprintln!(
+        "checked {checked}, under move-up {move_up} ({move_up_finite} finite), tight {tight}"
+    );
+    assert!(
+        move_up > 1000 && move_up_finite * 10 >= move_up * 9 && tight > 1000,
+        "checked {checked}, under move-up {move_up} ({move_up_finite} finite), tight {tight}"
     );
 }

@@ -42,27 +42,43 @@
 //! index; the rule holds over the whole motion (a pair that has cleared may come back no closer
 //! than it started — in a bin the motion never returns there).
 //!
-//! # Samples far from everything
+//! # Samples whose pairs all have room
 //!
 //! The verification of a candidate ([`CollisionModel::dense_accepts`], 200 samples per segment
 //! by default) judges every sample by the pairs within the query distance; a sample with none is
 //! accepted. Only a pair with a negative plain distance can be rejected, so that distance is
 //! 1 µm, not the dense check's `max(horizon, activation)` (`CollisionModel::verdict_reach`; the
-//! straight-up lift rule, when on, keeps the longer one). Above the bin most samples have no
-//! pair within it, each still costing a forward kinematics
-//! and a query per shape. So at a sample with nothing near, a query reaching [`SKIP_REACH`]
-//! farther gives the room `free` (m) every point of every shape may move before any pair can
-//! come within the query distance (half the room for a self pair, whose two shapes both move).
-//! A bound of how fast any point moves then says how many of the next samples of the segment
-//! certainly have nothing near, and those are skipped. The bound: a point `p` moves at most
-//! `Σ_i |q̇_i|·ρ_i` with `ρ_i = |∂p/∂q_i|` (its distance from joint `i`'s axis), where
-//! `max |q̇_i|` over the segment is exact (the velocity is a quadratic) and `ρ_i` is taken at the
-//! sample over the shape's extreme points (capsule ends, box corners; plus the radius), plus
-//! `free`: while the sum stays below `free` (with a safety factor), no lever can have grown by
-//! more, so the bound holds over the skipped samples. A skipped sample is one the full sweep
-//! would have found empty: the verdict is the same (`tests/planner.rs` checks it against
-//! [`CollisionModel::dense_check`]). The linearization (50 samples per segment) does not skip:
-//! there the probe cost more than it saved (callgrind on two seed-12 picks, 2026-12-24).
+//! straight-up lift rule, when on, keeps the longer one). Most samples, though, are certainly
+//! accepted because nothing could have changed enough since the last one judged, and those are
+//! skipped (conservative advancement):
+//!
+//! - a **probe** judges a sample with one query per shape reaching a little farther (3 cm after
+//!   a sample with nothing near, 2 mm among near pairs) and computes its **room**: how far every
+//!   point of every shape may move with every pair still accepted. Each pair's acceptance
+//!   margin is bounded after a motion of `ε` from the environment's
+//!   [`CollisionEnv::distance_floor`] (plain distances are 1-Lipschitz; the height map also
+//!   bounds its move-up depth, whose value can jump) and from the plain distance's Lipschitz
+//!   bound; an obstacle the probe did not return is at least the probe's reach away and every
+//!   threshold is at most `−acceptance`; a self pair's two shapes both move. The room is the
+//!   least margin at no motion, checked at that motion and halved until every bound holds;
+//! - the following samples are then accepted without a query while **no point has moved
+//!   farther than the room** (times a safety factor) from where it was at the probe. A rigid
+//!   motion's displacement is affine in the point, so its largest value over a shape is at an
+//!   extreme point of the core (capsule ends, box corners), plus the rounding radius times
+//!   `‖R − I‖ = 2 sin(θ/2)` of the rotation between the two poses; this costs a forward
+//!   kinematics per sample, against dozens of box–column kernels for a query;
+//! - before that, a bound of how fast any point moves says how many samples certainly stay
+//!   within the room without even the forward kinematics: a point `p` moves at most
+//!   `Σ_i |q̇_i|·ρ_i` with `ρ_i = |∂p/∂q_i|` (its distance from joint `i`'s axis), where
+//!   `max |q̇_i|` over the segment is exact (the velocity is a quadratic) and `ρ_i` is taken at the
+//!   sample over the shape's extreme points, plus the rounding and the room: while the sum stays
+//!   below the room, no lever can have grown by more;
+//! - a probe that finds no room, or whose room the next sample already leaves, is followed by a
+//!   few samples judged by the plain query.
+//!
+//! A skipped sample is one the full sweep would have accepted: the verdict is the same
+//! (`tests/planner.rs` checks it against [`CollisionModel::dense_check`]). The linearization
+//! (50 samples per segment) does not skip: it needs every contact's gradient, not a verdict.
 
 use bomp_environments::{CollisionEnv, Contact, OrientedBox, QueryShape};
 use bomp_robots::{AttachLink, AttachedBox, AttachedCapsule, CapsuleRole, Robot};
@@ -266,8 +282,8 @@ pub struct CollisionModel<'a, R: ?Sized, E: ?Sized> {
     /// [`CollisionModel::with_self_pairs`]); each is kept apart like an obstacle pair, with the
     /// point Jacobians of both links.
     pub self_pairs: Vec<(usize, usize)>,
-    /// Skip the samples of [`Self::dense_accepts`] that are certainly free (default: true; see
-    /// the module docs, "Samples far from everything"). The verdict is the same either way; off,
+    /// Skip the samples of [`Self::dense_accepts`] that are certainly accepted (default: true;
+    /// see the module docs, "Samples whose pairs all have room"). The verdict is the same either way; off,
     /// every sample is queried (for tests and timing comparisons).
     pub skip_free_samples: bool,
 }
@@ -348,16 +364,55 @@ impl LinkJacobian {
     }
 }
 
-/// How much farther than the query distance a skip probe looks, m (see the module docs,
-/// "Samples far from everything"): the most a probe can let the shapes move.
+/// How much farther than the query distance a skip probe looks after a sample with nothing
+/// near, m (see the module docs, "Samples whose pairs all have room").
 pub const SKIP_REACH: f64 = 0.03;
 /// A probe whose room is below this (m) skips nothing: the sample is judged by the full query.
 const SKIP_MIN_ROOM: f64 = 1e-6;
 /// The share of the room the motion bound may use (the rest absorbs rounding).
 const SKIP_SAFETY: f64 = 0.9;
 /// After a probe that could skip no sample (fast motion in little room), the samples judged by
-/// the full query before the next probe.
+/// the plain query before the next probe.
 const SKIP_COOLDOWN: usize = 8;
+/// How much farther than the query distance a probe looks after one that found a pair within
+/// it, m: there the near pairs' own room limits the skip, and an obstacle the probe does not
+/// return has room of at least this plus the acceptance tolerance.
+const SKIP_NEAR_REACH: f64 = 0.002;
+/// How often a probe halves its first guess of the room before it gives up (see
+/// `CollisionModel::margin_room`).
+const ROOM_HALVINGS: usize = 8;
+
+/// The farthest any point of a world shape has moved from `a` to `b` (the same shape at two
+/// configurations), m. A rigid motion's displacement `p ↦ (R − I)p + t` is affine in `p`, so its
+/// norm is largest at an extreme point of the core (a capsule's ends, a box's corners); a point
+/// on the rounding, `p + r·u`, moves at most `r·‖R − I‖ = 2r·sin(θ/2)` more, `θ` the rotation
+/// angle between the two poses (`2r` times the norm of the relative quaternion's vector part).
+fn max_displacement(
+    a: &(QueryShape, usize, Isometry3<f64>),
+    b: &(QueryShape, usize, Isometry3<f64>),
+) -> f64 {
+    let turn = |ra: &nalgebra::UnitQuaternion<f64>, rb: &nalgebra::UnitQuaternion<f64>| {
+        2.0 * (rb * ra.inverse()).imag().norm()
+    };
+    match (&a.0, &b.0) {
+        (QueryShape::Capsule(ca), QueryShape::Capsule(cb)) => {
+            let core = (cb.segment.a - ca.segment.a)
+                .norm()
+                .max((cb.segment.b - ca.segment.b).norm());
+            core + ca.radius.max(cb.radius) * turn(&a.2.rotation, &b.2.rotation)
+        }
+        (QueryShape::Cuboid(ba), QueryShape::Cuboid(bb)) => {
+            let (pa, pb) = (ba.corners(), bb.corners());
+            let core = pa
+                .iter()
+                .zip(&pb)
+                .map(|(x, y)| (y - x).norm())
+                .fold(0.0, f64::max);
+            core + ba.radius.max(bb.radius) * turn(&ba.pose.rotation, &bb.pose.rotation)
+        }
+        _ => f64::INFINITY,
+    }
+}
 
 /// The largest `|p(x)|` over `x ∈ [0, 1]` of `p(x) = c0 + c1·x + c2·x²`.
 fn max_abs_quadratic(c0: f64, c1: f64, c2: f64) -> f64 {
@@ -429,21 +484,29 @@ impl std::ops::Index<usize> for JacobianCache {
 #[derive(Default)]
 struct ProbeScratch {
     contacts: Vec<Contact>,
+    /// The probe's contacts of every shape: `(shape index, contact)`.
+    pairs: Vec<(usize, Contact)>,
     jacobians: JacobianCache,
     arms: Vec<f64>,
 }
 
-/// The skip state of one sweep over samples (see the module docs, "Samples far from
-/// everything").
+/// The skip state of one sweep over samples (see the module docs, "Samples whose pairs all
+/// have room").
 struct FreeSkip {
     /// Whether skipping is on ([`CollisionModel::skip_free_samples`]).
     enabled: bool,
-    /// Samples up to this index (of the current segment) are known to be free.
+    /// Samples up to this index (of the current segment) are known to be accepted.
     covered_to: Option<usize>,
-    /// Whether the last judged sample had nothing near (then the next one is probed).
-    probe: bool,
-    /// Samples still to judge by the full query before the next probe.
+    /// Samples still to judge by the plain query before the next probe.
     cooldown: usize,
+    /// How much farther than the query distance the next probe looks, m.
+    reach: f64,
+    /// The world shapes at the last probe that found room, and that room (m): a later sample
+    /// none of whose shapes' points has moved farther from there is accepted.
+    anchor: Vec<(QueryShape, usize, Isometry3<f64>)>,
+    anchor_room: f64,
+    /// Samples skipped since the anchor was set (by the motion bound or by the anchor).
+    anchor_skips: usize,
 }
 
 impl FreeSkip {
@@ -451,9 +514,47 @@ impl FreeSkip {
         FreeSkip {
             enabled,
             covered_to: None,
-            probe: enabled,
             cooldown: 0,
+            reach: SKIP_REACH,
+            anchor: Vec::new(),
+            anchor_room: 0.0,
+            anchor_skips: 0,
         }
+    }
+
+    /// Whether `shapes` are within the room of the last probe's: no point of any shape has
+    /// moved farther than [`SKIP_SAFETY`] times that room since (see [`max_displacement`]).
+    /// Forgets the anchor when they are not.
+    fn anchored(&mut self, shapes: &[(QueryShape, usize, Isometry3<f64>)]) -> bool {
+        if !(self.anchor_room > 0.0) || self.anchor.len() != shapes.len() {
+            return false;
+        }
+        let moved = self
+            .anchor
+            .iter()
+            .zip(shapes)
+            .map(|(a, b)| max_displacement(a, b))
+            .fold(0.0, f64::max);
+        if moved <= SKIP_SAFETY * self.anchor_room {
+            self.anchor_skips += 1;
+            true
+        } else {
+            // (a probe that skipped nothing: fast motion in little room; judge a few samples
+            // by the plain query before the next)
+            if self.anchor_skips == 0 {
+                self.cooldown = SKIP_COOLDOWN;
+            }
+            self.anchor_room = 0.0;
+            false
+        }
+    }
+
+    /// Anchors at `shapes`, with `room` (m).
+    fn anchor_at(&mut self, shapes: &[(QueryShape, usize, Isometry3<f64>)], room: f64) {
+        self.anchor.clear();
+        self.anchor.extend_from_slice(shapes);
+        self.anchor_room = room;
+        self.anchor_skips = 0;
     }
 
     /// A new segment: coverage does not carry over (its speed bound is another).
@@ -461,24 +562,42 @@ impl FreeSkip {
         self.covered_to = None;
     }
 
-    /// Whether sample `k` of the segment is known to be free.
+    /// Whether sample `k` of the segment is known to be accepted.
     fn covers(&self, k: usize) -> bool {
         matches!(self.covered_to, Some(c) if k <= c)
     }
 
-    /// The result of the full query at a sample: whether any pair was within the query distance.
-    fn judged(&mut self, near: bool) {
-        self.probe = self.enabled && !near;
+    /// Whether the next sample is probed (else judged by the plain query).
+    fn probes(&mut self) -> bool {
+        if !self.enabled {
+            return false;
+        }
+        if self.cooldown > 0 {
+            self.cooldown -= 1;
+            return false;
+        }
+        true
     }
 }
 
+/// What a probe found at one sample.
+enum Probe {
+    /// A pair within the query distance is not accepted: so is the sample.
+    Rejected,
+    /// The sample is accepted, and every point of every shape may move this far (m) with every
+    /// sample still accepted (`≤ 0`: no room); `near` says whether a pair was within the query
+    /// distance.
+    Accepted { room: f64, near: bool },
+}
+
 impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
-    /// At sample `k` of a segment (not covered): whether it is certainly free, probing the
-    /// shapes' room when the skip state asks for it; then `skip` covers it and as many of the
-    /// next samples (up to `last`) as the motion bound allows. `rates` are the segment's largest
-    /// joint speeds (rad/s, or any unit per `spacing`), `spacing` the time between samples.
+    /// Judges sample `k` of a segment (not covered) when the skip state probes it, and lets
+    /// `skip` cover as many of the next samples (up to `last`) as the room and the motion bound
+    /// allow. `Ok(None)`: not probed (judge it by the plain query); `Ok(Some(verdict))` otherwise.
+    /// `rates` are the segment's largest joint speeds (rad/s, or any unit per `spacing`),
+    /// `spacing` the time between samples.
     #[allow(clippy::too_many_arguments)]
-    fn probe_free(
+    fn probe_sample(
         &self,
         skip: &mut FreeSkip,
         k: usize,
@@ -489,23 +608,26 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         rates: &[f64],
         spacing: f64,
         scratch: &mut ProbeScratch,
-    ) -> Result<bool, PlanError> {
-        if !skip.probe {
-            return Ok(false);
+    ) -> Result<Option<bool>, PlanError> {
+        if !skip.probes() {
+            return Ok(None);
         }
-        if skip.cooldown > 0 {
-            skip.cooldown -= 1;
-            return Ok(false);
-        }
-        let free = self.free_room(shapes, look, &mut scratch.contacts);
-        if !(free > SKIP_MIN_ROOM) {
-            skip.probe = false;
+        let reach = look + skip.reach;
+        let (room, near) = match self.probe_room(shapes, look, reach, scratch) {
+            Probe::Rejected => return Ok(Some(false)),
+            Probe::Accepted { room, near } => (room, near),
+        };
+        // A probe among near pairs looks only a little farther: their own room is what limits
+        // the skip there, and a shorter query evaluates fewer columns.
+        skip.reach = if near { SKIP_NEAR_REACH } else { SKIP_REACH };
+        if !(room > SKIP_MIN_ROOM) {
             skip.cooldown = SKIP_COOLDOWN;
-            return Ok(false);
+            return Ok(Some(true));
         }
-        let speed = self.point_speed_bound(q, shapes, free, rates, scratch)?;
+        skip.anchor_at(shapes, room);
+        let speed = self.point_speed_bound(q, shapes, room, rates, scratch)?;
         // (NaN compares false: no skip; +∞, when no joint moves: the rest of the segment)
-        let m = SKIP_SAFETY * free / (speed * spacing);
+        let m = SKIP_SAFETY * room / (speed * spacing);
         let rest = last.saturating_sub(k);
         let m = if m >= rest as f64 {
             rest
@@ -514,42 +636,146 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         } else {
             0
         };
-        if m == 0 {
-            skip.cooldown = SKIP_COOLDOWN;
-        }
+        skip.anchor_skips = m;
         skip.covered_to = Some(k + m);
-        Ok(true)
+        Ok(Some(true))
     }
 
-    /// How far (m) every point of every shape may move from `shapes` before a pair can come
-    /// within `look` (plain distances; half the room of a self pair): `≤ 0` when one is within it
-    /// already, [`SKIP_REACH`] when nothing is within `look + SKIP_REACH`.
-    fn free_room(
+    /// One query per shape reaching `reach` (m): the verdict of the sample (its pairs within
+    /// `look` judged as [`Self::pairs_near`] judges them) and, when accepted, how far every point
+    /// may move with every pair still accepted (see the module docs, "Samples whose pairs all have
+    /// room").
+    fn probe_room(
         &self,
         shapes: &[(QueryShape, usize, Isometry3<f64>)],
         look: f64,
-        contacts: &mut Vec<Contact>,
-    ) -> f64 {
-        let reach = look + SKIP_REACH;
-        let mut nearest = reach;
-        for (shape, _, _) in shapes {
+        reach: f64,
+        scratch: &mut ProbeScratch,
+    ) -> Probe {
+        let ProbeScratch {
+            contacts, pairs, ..
+        } = scratch;
+        pairs.clear();
+        let mut near = false;
+        for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
             self.env.contacts(shape, reach, contacts);
             for c in contacts.iter() {
-                nearest = nearest.min(c.plain.min(c.distance));
+                // (the pairs of the plain query: environments report by plain distance)
+                if c.plain < look {
+                    near = true;
+                    if !(self.margin_of(si, c, pose_link) >= 0.0) {
+                        return Probe::Rejected;
+                    }
+                }
+                pairs.push((si, *c));
             }
-            if !(nearest - look > SKIP_MIN_ROOM) {
+        }
+        // Self pairs: both shapes move, so their distance changes by up to twice the room.
+        let mut self_room = f64::INFINITY;
+        for p in 0..self.self_pairs.len() {
+            let lower = self.self_pair_lower_bound(shapes, p);
+            let d = if lower >= reach {
+                lower
+            } else {
+                let c = self.self_contact(shapes, p);
+                if c.distance < look {
+                    near = true;
+                    if !(c.distance + self.acceptance >= 0.0) {
+                        return Probe::Rejected;
+                    }
+                }
+                c.distance
+            };
+            self_room = self_room.min(0.5 * (d + self.acceptance));
+        }
+        let room = if self.lift_points.is_empty() {
+            self.margin_room(shapes, pairs, reach).min(self_room)
+        } else {
+            // The straight-up lift's margin does not follow the distance: room only until a
+            // pair comes within the query distance, as the plain query would find it.
+            let nearest = pairs
+                .iter()
+                .map(|(_, c)| c.plain.min(c.distance))
+                .fold(reach, f64::min);
+            let mut free = nearest - look;
+            for p in 0..self.self_pairs.len() {
+                let lower = self.self_pair_lower_bound(shapes, p);
+                let d = if lower >= reach {
+                    lower
+                } else {
+                    self.self_contact(shapes, p).distance
+                };
+                free = free.min(0.5 * (d.min(reach) - look));
+            }
+            free
+        };
+        Probe::Accepted { room, near }
+    }
+
+    /// The largest motion (m, of any point) found after which every obstacle pair is still
+    /// accepted, from the environment's [`CollisionEnv::distance_floor`]: `pairs` are a probe's
+    /// contacts (at `reach`); an obstacle the probe did not return is accepted at least down to
+    /// `−acceptance` (every threshold is at most that, see [`Self::rule`]). `≤ 0`: no room.
+    fn margin_room(
+        &self,
+        shapes: &[(QueryShape, usize, Isometry3<f64>)],
+        pairs: &[(usize, Contact)],
+        reach: f64,
+    ) -> f64 {
+        // The least margin over every pair after a motion of `eps` (its lower bound).
+        let lower_margin = |eps: f64| -> f64 {
+            let mut worst = f64::INFINITY;
+            for (shape, _, _) in shapes {
+                let floor = self.env.distance_floor(shape, None, reach, eps);
+                worst = worst.min(floor + self.acceptance);
+                worst = worst.min(reach - eps + self.acceptance);
+            }
+            for (si, c) in pairs {
+                worst = worst.min(self.lower_margin_of(&shapes[*si].0, *si, c, reach, eps));
+            }
+            worst
+        };
+        // A first guess from the margins at no motion (every term loses at most `eps` then,
+        // unless the environment's rule can switch), checked and halved until it holds.
+        let mut eps = lower_margin(0.0);
+        for _ in 0..ROOM_HALVINGS {
+            if !(eps > SKIP_MIN_ROOM) {
                 return 0.0;
             }
-        }
-        let mut free = nearest - look;
-        for p in 0..self.self_pairs.len() {
-            if self.self_pair_beyond(shapes, p, reach) {
-                continue;
+            if lower_margin(eps) >= 0.0 {
+                return eps;
             }
-            let c = self.self_contact(shapes, p);
-            free = free.min(0.5 * (c.distance.min(reach) - look));
+            eps *= 0.5;
         }
-        free
+        0.0
+    }
+
+    /// A lower bound of the acceptance margin of the pair `c` (a contact of shape `si`, a probe
+    /// at `reach`) after a motion of `eps` (m) of every point: the margin's terms
+    /// ([`Self::margin_under`]) with the distance floored by the environment and the plain
+    /// distance by its Lipschitz bound. Which terms apply can change with the contact's rule, so
+    /// every term the pair's rule may judge counts.
+    fn lower_margin_of(
+        &self,
+        shape: &QueryShape,
+        si: usize,
+        c: &Contact,
+        reach: f64,
+        eps: f64,
+    ) -> f64 {
+        let r = self.rule(si, c.obstacle);
+        let plain = c.plain - eps;
+        let mut m = f64::INFINITY;
+        if r.judge_distance {
+            m = m.min(self.env.distance_floor(shape, Some(c), reach, eps) - r.accept);
+        }
+        if let Some(f) = r.plain_floor {
+            m = m.min(plain - f);
+        }
+        if let Some((f, _)) = r.off_column {
+            m = m.min(plain - f);
+        }
+        m
     }
 
     /// An upper bound (m per unit of `rates`) of the speed of any point of `shapes` (at `q`)
@@ -1549,7 +1775,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
 
     /// Whether [`Self::dense_check`] with these arguments accepts `traj` (its `min_margin ≥ 0`):
     /// the same verdict, stopping at the first sample that is not accepted and skipping the
-    /// samples that are certainly free (see the module docs, "Samples far from everything").
+    /// samples that are certainly accepted (see the module docs, "Samples whose pairs all have
+    /// room").
     pub fn dense_accepts(
         &self,
         traj: &Trajectory,
@@ -1583,20 +1810,20 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 }
                 traj.eval_segment(t, k as f64 / samples as f64, &mut q, &mut v);
                 self.world_shapes(&q, &mut shapes)?;
-                if self.probe_free(
-                    &mut skip, k, samples, &q, &shapes, look, &rates, spacing, &mut probe,
-                )? {
+                if skip.anchored(&shapes) {
                     continue;
                 }
-                let mut near = false;
-                let accepted = self.pairs_near(&shapes, look, &mut contacts, |pair| {
-                    near = true;
-                    pair.margin >= 0.0
-                });
+                let accepted = match self.probe_sample(
+                    &mut skip, k, samples, &q, &shapes, look, &rates, spacing, &mut probe,
+                )? {
+                    Some(verdict) => verdict,
+                    None => {
+                        self.pairs_near(&shapes, look, &mut contacts, |pair| pair.margin >= 0.0)
+                    }
+                };
                 if !accepted {
                     return Ok(false);
                 }
-                skip.judged(near);
             }
         }
         Ok(true)
