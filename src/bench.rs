@@ -161,6 +161,9 @@ pub struct BenchSettings {
     /// [`PlannerSettings::min_round_improvement`] of `bomp` and `bomp-nh` (default:
     /// [`WarmStartKind::planner_settings`]'s).
     pub learned_round_improvement: Option<f64>,
+    /// The duration margin of `bomp` and `bomp-nh` (default: the model file's; see
+    /// [`WarmStartKind::build_with_margin`]).
+    pub learned_margin: Option<f64>,
     /// The QP backend of the bomp rows (default: [`BackendKind::default`]).
     pub backend: BackendKind,
 }
@@ -175,6 +178,7 @@ impl Default for BenchSettings {
             nh_model: None,
             learned_growth: None,
             learned_round_improvement: None,
+            learned_margin: None,
             backend: BackendKind::default(),
         }
     }
@@ -362,10 +366,10 @@ impl BenchMethod for Method {
     fn check(&self, settings: &BenchSettings) -> Result<(), BompError> {
         match self {
             Method::Bomp => WarmStartKind::Learned
-                .build(settings.model.as_deref())
+                .build_with_margin(settings.model.as_deref(), settings.learned_margin)
                 .map(|_| ()),
             Method::BompNh => WarmStartKind::LearnedNh
-                .build(settings.nh_model.as_deref())
+                .build_with_margin(settings.nh_model.as_deref(), settings.learned_margin)
                 .map(|_| ()),
             _ => Ok(()),
         }
@@ -408,15 +412,23 @@ impl BenchMethod for Method {
                     _ => PlannerSettings::default(),
                 };
                 let ps = pick.box_model.planner_settings(ps);
-                let (kind, model) = match method {
-                    Method::Bomp => (WarmStartKind::Learned, settings.model.as_deref()),
-                    Method::BompNh => (WarmStartKind::LearnedNh, settings.nh_model.as_deref()),
-                    Method::BompRuckig => (WarmStartKind::Ruckig, None),
-                    _ => (WarmStartKind::Linear, None),
+                let (kind, model, margin) = match method {
+                    Method::Bomp => (
+                        WarmStartKind::Learned,
+                        settings.model.as_deref(),
+                        settings.learned_margin,
+                    ),
+                    Method::BompNh => (
+                        WarmStartKind::LearnedNh,
+                        settings.nh_model.as_deref(),
+                        settings.learned_margin,
+                    ),
+                    Method::BompRuckig => (WarmStartKind::Ruckig, None, None),
+                    _ => (WarmStartKind::Linear, None, None),
                 };
                 macro_rules! plan_with {
                     ($backend:expr) => {{
-                        let mut planner = kind.build(model)?.install(
+                        let mut planner = kind.build_with_margin(model, margin)?.install(
                             Planner::new(robot.clone(), pick.env.clone(), $backend)
                                 .with_settings(ps),
                         );

@@ -288,6 +288,27 @@ fn a_wrong_model_file_is_an_error_naming_what_is_wrong() {
     );
     assert!(WarmStartKind::LearnedNh.build(Some(&p)).is_ok());
     assert!(WarmStartKind::Linear.build(Some(&p)).is_err());
+    // A duration margin: positive and finite, and only for the learned kinds.
+    assert!(WarmStartKind::LearnedNh
+        .build_with_margin(Some(&p), Some(1.1))
+        .is_ok());
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let e = WarmStartKind::LearnedNh
+            .build_with_margin(Some(&p), Some(bad))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("--learned-margin") && e.contains("positive"),
+            "{e}"
+        );
+    }
+    let e = WarmStartKind::Ruckig
+        .build_with_margin(None, Some(1.1))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("no duration margin"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

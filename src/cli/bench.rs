@@ -49,6 +49,10 @@ pub struct BenchArgs {
     /// `min_round_improvement` (m) of `bomp` and `bomp-nh` (default: 0.001).
     #[arg(long)]
     pub learned_round_improvement: Option<f64>,
+    /// Duration margin of `bomp` and `bomp-nh`: the first duration tried is the predicted one
+    /// times this (default: the model file's, fitted at the 75th percentile in training).
+    #[arg(long, value_name = "FACTOR")]
+    pub learned_margin: Option<f64>,
     /// QP backend of the bomp rows.
     #[arg(long, value_enum, default_value_t)]
     pub backend: super::plan::BackendArg,
@@ -78,6 +82,7 @@ pub(super) fn run(
         nh_model: args.nh_model.clone(),
         learned_growth: args.learned_growth,
         learned_round_improvement: args.learned_round_improvement,
+        learned_margin: args.learned_margin,
         backend: args.backend.into(),
         ..BenchSettings::default()
     };

@@ -101,7 +101,33 @@ impl WarmStartKind {
         &self,
         model: Option<&std::path::Path>,
     ) -> Result<WarmStartChoice, crate::BompError> {
+        self.build_with_margin(model, None)
+    }
+
+    /// [`Self::build`], with the learned kinds' duration margin
+    /// ([`LearnedWarmStart::t_step_margin`], the model file's by default) replaced by `margin`
+    /// (a positive factor; an error for the other kinds). For studies of the trade-off between
+    /// the first duration tried and the searches that follow.
+    pub fn build_with_margin(
+        &self,
+        model: Option<&std::path::Path>,
+        margin: Option<f64>,
+    ) -> Result<WarmStartChoice, crate::BompError> {
         let learned = matches!(self, WarmStartKind::Learned | WarmStartKind::LearnedNh);
+        if let Some(m) = margin {
+            if !learned {
+                return Err(crate::BompError::invalid(
+                    "--learned-margin",
+                    format!("the {} warm start has no duration margin", self.name()),
+                ));
+            }
+            if !(m.is_finite() && m > 0.0) {
+                return Err(crate::BompError::invalid(
+                    "--learned-margin",
+                    format!("{m} is not a positive factor"),
+                ));
+            }
+        }
         if model.is_some() && !learned {
             return Err(crate::BompError::invalid(
                 "--model",
@@ -120,7 +146,7 @@ impl WarmStartKind {
                 warm_start: Box::new(RuckigWarmStart::default()),
                 fallback: None,
             }),
-            WarmStartKind::Learned | WarmStartKind::LearnedNh => self.build_learned(model),
+            WarmStartKind::Learned | WarmStartKind::LearnedNh => self.build_learned(model, margin),
         }
     }
 
@@ -128,12 +154,16 @@ impl WarmStartKind {
     fn build_learned(
         &self,
         model: Option<&std::path::Path>,
+        margin: Option<f64>,
     ) -> Result<WarmStartChoice, crate::BompError> {
         let heightmap = *self == WarmStartKind::Learned;
-        let w = match model {
+        let mut w = match model {
             Some(p) => LearnedWarmStart::load(p)?,
             None => LearnedWarmStart::shipped(heightmap)?,
         };
+        if let Some(m) = margin {
+            w.t_step_margin = m;
+        }
         if w.net().meta.spec.heightmap != heightmap {
             return Err(crate::BompError::invalid(
                 "--model",
@@ -155,6 +185,7 @@ impl WarmStartKind {
     fn build_learned(
         &self,
         _model: Option<&std::path::Path>,
+        _margin: Option<f64>,
     ) -> Result<WarmStartChoice, crate::BompError> {
         Err(crate::BompError::invalid(
             "--warm-start",
