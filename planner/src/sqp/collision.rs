@@ -660,8 +660,9 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
         for (si, (shape, _, pose_link)) in shapes.iter().enumerate() {
             self.env.contacts(shape, reach, contacts);
             for c in contacts.iter() {
-                // (the pairs of the plain query: environments report by plain distance)
-                if c.plain < look {
+                // (the pairs of the plain query: environments report by plain distance, so
+                // `plain < look` is that set; `distance` too, for one that reports by it)
+                if c.plain < look || c.distance < look {
                     near = true;
                     if !(self.margin_of(si, c, pose_link) >= 0.0) {
                         return Probe::Rejected;
@@ -671,7 +672,8 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
             }
         }
         // Self pairs: both shapes move, so their distance changes by up to twice the room.
-        let mut self_room = f64::INFINITY;
+        // `nearest_self` is the least (lower bound of a) self distance, for the lift rule below.
+        let (mut self_room, mut nearest_self) = (f64::INFINITY, f64::INFINITY);
         for p in 0..self.self_pairs.len() {
             let lower = self.self_pair_lower_bound(shapes, p);
             let d = if lower >= reach {
@@ -687,6 +689,7 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 c.distance
             };
             self_room = self_room.min(0.5 * (d + self.acceptance));
+            nearest_self = nearest_self.min(d);
         }
         let room = if self.lift_points.is_empty() {
             self.margin_room(shapes, pairs, reach).min(self_room)
@@ -697,17 +700,12 @@ impl<'a, R: Robot + ?Sized, E: CollisionEnv + ?Sized> CollisionModel<'a, R, E> {
                 .iter()
                 .map(|(_, c)| c.plain.min(c.distance))
                 .fold(reach, f64::min);
-            let mut free = nearest - look;
-            for p in 0..self.self_pairs.len() {
-                let lower = self.self_pair_lower_bound(shapes, p);
-                let d = if lower >= reach {
-                    lower
-                } else {
-                    self.self_contact(shapes, p).distance
-                };
-                free = free.min(0.5 * (d.min(reach) - look));
-            }
-            free
+            let self_free = if nearest_self.is_finite() {
+                0.5 * (nearest_self.min(reach) - look)
+            } else {
+                f64::INFINITY
+            };
+            (nearest - look).min(self_free)
         };
         Probe::Accepted { room, near }
     }
